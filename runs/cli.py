@@ -40,11 +40,20 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.jobs is not None and args.jobs < 1:
         raise SpecError("--jobs", "must be at least 1")
+    cluster = args.scheduler is not None or args.dask_local is not None
+    if cluster and args.jobs is not None:
+        raise SpecError("--jobs", "is for local processes; with --scheduler or --dask-local the workers run the runs")
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise SpecError("--scheduler", "expected a Dask scheduler address such as tcp://192.0.2.10:8786")
     spec = load_experiment(Path(args.experiment), args.set, seed=args.seed, max_runs=args.runs)
     out = Path(args.out) if args.out else Path("results") / spec.name
+    backend = None
+    if cluster:
+        from runs.cluster import DaskRuns
+        backend = DaskRuns(scheduler=args.scheduler, local_workers=args.dask_local)
     try:
         summary = run_experiment(spec, out, jobs=args.jobs, command=canonical_command(args),
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, backend=backend)
     except KeyboardInterrupt:
         print(f"interrupted; finished runs are kept in {out}; rerun the same command to resume", file=sys.stderr)
         return 130
@@ -224,6 +233,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("experiment", metavar="EXPERIMENT.toml")
     run.add_argument("--out", metavar="DIR", help="results folder (default results/<name>)")
     run.add_argument("--jobs", type=int, default=None, help=f"parallel processes (default {os.cpu_count()})")
+    where = run.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on a Dask cluster, e.g. tcp://192.0.2.10:8786 (needs the dask extra)")
+    where.add_argument("--dask-local", type=int, default=None, metavar="N",
+                       help="run on a Dask LocalCluster of N worker processes")
     run.add_argument("--runs", type=int, default=None, metavar="N", help="run only the first N runs")
     run.add_argument("--seed", type=int, default=None, metavar="S", help="override the root seed")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

@@ -18,7 +18,7 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import tomli_w
 from tqdm import tqdm
@@ -98,34 +98,56 @@ def assemble(out: Path, runs: list[RunSpec]) -> None:
     write_csv(out / "robots.csv", *dict_rows(robots))
 
 
-def _results(todo: list[RunSpec], jobs: int) -> Iterator[tuple[RunSpec, RunResult]]:
-    if jobs <= 1 or len(todo) <= 1:
-        yield from map(execute, todo)
-        return
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context) as pool:
-        futures = [pool.submit(execute, run) for run in todo]
-        for future in as_completed(futures):
-            yield future.result()
+class LocalRuns:
+    """Runs in ``jobs`` spawned local processes (in this process when ``jobs`` is 1)."""
+
+    def __init__(self, jobs: int | None = None) -> None:
+        self.jobs = jobs or os.cpu_count() or 1
+
+    def __enter__(self) -> LocalRuns:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]:
+        if self.jobs <= 1 or len(todo) <= 1:
+            yield from map(execute, todo)
+            return
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(self.jobs, len(todo)), mp_context=context) as pool:
+            futures = [pool.submit(execute, run) for run in todo]
+            for future in as_completed(futures):
+                yield future.result()
+
+
+class Backend(Protocol):
+    def __enter__(self) -> Backend: ...
+    def __exit__(self, *exc: object) -> None: ...
+    def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]: ...
 
 
 def run_experiment(spec: ExperimentSpec, out: Path, jobs: int | None = None, command: Iterable[str] = (),
-                   progress: bool = True) -> Summary:
-    jobs = jobs or os.cpu_count() or 1
+                   progress: bool = True, backend: Backend | None = None) -> Summary:
+    """Every run not yet checkpointed in ``out``, on ``backend`` (default: ``jobs`` local processes).
+
+    The backend is opened before anything is written, so an unreachable cluster leaves no folder behind.
+    """
     start = time.perf_counter()
-    runs = prepare(spec, out, list(command))
-    done = {p.stem for p in (out / PROGRESS).glob("*.json")} if (out / PROGRESS).exists() else set()
-    todo = [r for r in runs if r.run_id not in done]
-    statuses: dict[str, int] = {}
-    sim_s = 0.0
-    bar = tqdm(total=len(todo), desc=spec.name, unit="run", disable=not progress or None, leave=False)
-    try:
-        for run, result in _results(todo, jobs):
-            save_run(out, run, result)
-            statuses[result.status] = statuses.get(result.status, 0) + 1
-            sim_s += result.sim_time_s
-            bar.update()
-    finally:
-        bar.close()
+    with backend or LocalRuns(jobs) as runner:
+        runs = prepare(spec, out, list(command))
+        done = {p.stem for p in (out / PROGRESS).glob("*.json")} if (out / PROGRESS).exists() else set()
+        todo = [r for r in runs if r.run_id not in done]
+        statuses: dict[str, int] = {}
+        sim_s = 0.0
+        bar = tqdm(total=len(todo), desc=spec.name, unit="run", disable=not progress or None, leave=False)
+        try:
+            for run, result in runner.results(todo):
+                save_run(out, run, result)
+                statuses[result.status] = statuses.get(result.status, 0) + 1
+                sim_s += result.sim_time_s
+                bar.update()
+        finally:
+            bar.close()
     assemble(out, runs)
     return Summary(len(runs), len(todo), len(runs) - len(todo), statuses, time.perf_counter() - start, sim_s)

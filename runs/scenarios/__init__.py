@@ -15,12 +15,17 @@ SCENARIOS: dict[str, str] = {
 
 
 def get_scenario(name: str) -> Scenario:
+    """A registered name, or ``package.module:ATTRIBUTE`` for a scenario of your own (it must be importable
+    wherever runs execute: in worker processes and on cluster workers too)."""
+    target = name if ":" in name else SCENARIOS.get(name)
+    if target is None:
+        raise SpecError("scenario", f"unknown scenario {name!r}; allowed: {', '.join(sorted(SCENARIOS))} "
+                        "or module:attribute")
+    module, attr = target.split(":", 1)
     try:
-        target = SCENARIOS[name]
-    except KeyError:
-        raise SpecError("scenario", f"unknown scenario {name!r}; allowed: {', '.join(sorted(SCENARIOS))}") from None
-    module, attr = target.split(":")
-    return getattr(importlib.import_module(module), attr)
+        return getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as e:
+        raise SpecError("scenario", f"cannot import {target!r} ({e})") from None
 
 
 __all__ = ["SCENARIOS", "RunResult", "Scenario", "get_scenario"]

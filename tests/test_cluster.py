@@ -1,0 +1,83 @@
+"""Dask execution: a LocalCluster gives the bytes of --jobs 1, even when a worker is killed mid-sweep."""
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from runs.cli import main
+from tests.test_cli import AVOID_SHORT, digest, write_spec
+
+distributed = pytest.importorskip("distributed")
+
+SWEEP = AVOID_SHORT.replace("replicates = 3", "replicates = 6").replace("duration_s = 15.0", "duration_s = 40.0")
+
+
+def run_cli(*args):
+    return main(["run", *map(str, args), "--quiet"])
+
+
+@pytest.fixture(scope="module")
+def sweep_reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    spec = write_spec(tmp, SWEEP.format(seed=3))
+    assert run_cli(spec, "--out", tmp / "ref", "--jobs", "1") == 0
+    return spec, tmp / "ref"
+
+
+def test_local_cluster_gives_the_bytes_of_one_job(sweep_reference, tmp_path):
+    spec, reference = sweep_reference
+    assert run_cli(spec, "--out", tmp_path / "dask", "--dask-local", "2") == 0
+    assert digest(tmp_path / "dask") == digest(reference)
+
+
+def test_a_raising_run_is_an_error_row_on_the_cluster(tmp_path):
+    text = AVOID_SHORT.format(seed=1).replace('"avoid"', '"tests.flaky_scenario:FLAKY"')
+    spec = write_spec(tmp_path, text)
+    assert run_cli(spec, "--out", tmp_path / "o", "--dask-local", "2") == 0
+    import pandas as pd
+    assert list(pd.read_csv(tmp_path / "o/runs.csv").status) == ["ok", "error", "ok"]
+    assert "replicate 1 always fails" in (tmp_path / "o/logs/0001.log").read_text()
+
+
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(sweep_reference, tmp_path):
+    spec, reference = sweep_reference
+    out = tmp_path / "dask"
+    killed: list[int] = []
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
+
+        def kill_a_busy_worker() -> None:
+            progress = out / ".progress"
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and not (progress.exists() and any(progress.glob("*.json"))):
+                time.sleep(0.02)
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            if busy:
+                pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        killer = threading.Thread(target=kill_a_busy_worker)
+        killer.start()
+        try:
+            assert run_cli(spec, "--out", out, "--scheduler", cluster.scheduler_address) == 0
+        finally:
+            killer.join()
+    assert killed, "no worker was busy when the first run finished"
+    with pytest.raises(ProcessLookupError):
+        os.kill(killed[0], 0)
+    assert digest(out) == digest(reference)  # every run once, status ok, same bytes
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("runs.cluster.CONNECT_TIMEOUT_S", 1.0)
+    spec = write_spec(tmp_path, AVOID_SHORT.format(seed=1))
+    assert run_cli(spec, "--out", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--scheduler" in err
+    assert not (tmp_path / "o").exists()
+    assert run_cli(spec, "--out", tmp_path / "o", "--dask-local", "2", "--jobs", "2") == 2
+    assert "--jobs" in capsys.readouterr().err
