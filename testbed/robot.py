@@ -9,7 +9,7 @@ import pymunk
 
 from agents.api import Action, Observation, RxFrame
 from testbed.arena import ROBOT, Arena
-from testbed.drive import DifferentialDrive
+from testbed.drive import DifferentialDrive, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.sensors import FloorSensors, ProximitySensors, WheelEncoders
@@ -26,7 +26,8 @@ class RobotCounters:
 
 class Robot:
     def __init__(self, robot_id: int, platform: Platform, space: pymunk.Space, arena: Arena,
-                 pose: tuple[float, float, float], streams: Streams, sensor_noise: bool = True) -> None:
+                 pose: tuple[float, float, float], streams: Streams, sensor_noise: bool = True,
+                 drives: DriveTable | None = None) -> None:
         self.id, self.platform, self.space, self.arena = robot_id, platform, space, arena
         radius = platform.radius_m
         self.body = pymunk.Body(platform.mass_kg, pymunk.moment_for_circle(platform.mass_kg, 0, radius))
@@ -37,7 +38,7 @@ class Robot:
         self.shape.filter = pymunk.ShapeFilter(group=robot_id + 1)
         self.query_filter = pymunk.ShapeFilter(group=robot_id + 1)
         space.add(self.body, self.shape)
-        self.drive = DifferentialDrive(space, self.body, platform)
+        self.drive = DifferentialDrive(space, self.body, platform, drives if drives is not None else DriveTable())
         prefix = f"robot/{robot_id}"
         self.proximity = ProximitySensors(platform, streams.get(f"{prefix}/proximity"), sensor_noise)
         self.floor = FloorSensors(platform, streams.get(f"{prefix}/floor"), sensor_noise)

@@ -8,7 +8,6 @@ faults) with ``every``. SimPy time is seconds.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator
 from typing import Any, Protocol
 
@@ -18,6 +17,8 @@ import simpy
 
 from agents.api import Action, Agent, AgentInfo, RxFrame
 from testbed.arena import MOVABLE, ROBOT, WALL, Arena
+from testbed.bodies import BodyTable
+from testbed.drive import DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.robot import Robot
@@ -45,6 +46,9 @@ class World:
         self.space.iterations = 20
         self.movables = arena.build(self.space)
         self.robots: list[Robot] = []
+        self.drives = DriveTable()
+        self.bodies = BodyTable(self.space)
+        self.odometer_m = np.zeros(0)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
         self.radio: Radio | None = None
@@ -66,8 +70,11 @@ class World:
             self._join_radio(robot)
 
     def add_robot(self, platform: Platform, pose: tuple[float, float, float]) -> Robot:
-        robot = Robot(len(self.robots), platform, self.space, self.arena, pose, self.streams, self.sensor_noise)
+        robot = Robot(len(self.robots), platform, self.space, self.arena, pose, self.streams, self.sensor_noise,
+                      self.drives)
         self.robots.append(robot)
+        self.bodies.add(robot.body, robot.drive.control)
+        self.odometer_m = np.append(self.odometer_m, 0.0)
         self._by_shape[robot.shape] = robot
         self.inboxes[robot.id] = []
         if self.radio is not None:
@@ -120,7 +127,11 @@ class World:
     # --- running ------------------------------------------------------------------------
     def run(self, until_s: float) -> str:
         """Run until simulated time ``until_s`` or until a scenario calls ``stop``; return the reason."""
-        self.env.run(until=simpy.AnyOf(self.env, [self.env.timeout(max(until_s - self.env.now, 0.0)), self._stop]))
+        try:
+            self.env.run(until=simpy.AnyOf(self.env, [self.env.timeout(max(until_s - self.env.now, 0.0)), self._stop]))
+        finally:
+            for robot, distance in zip(self.robots, self.odometer_m, strict=True):
+                robot.counters.distance_m = float(distance)
         return self.stop_reason or "duration"
 
     def stop(self, reason: str) -> None:
@@ -141,13 +152,16 @@ class World:
         dt = self.physics_dt_s
         while True:
             yield self.env.timeout(dt)
-            for robot in self.robots:
-                robot.drive.advance(dt)
+            if self.robots:
+                self.bodies.read()
+                self.bodies.write_controls(*self.drives.control_velocities(self.bodies.angles()))
+                self.drives.turn(dt)
             self.space.step(dt)
             self.physics_steps += 1
-            for robot in self.robots:
-                v = robot.body.velocity
-                robot.counters.distance_m += math.hypot(v.x, v.y) * dt
+            if self.robots:
+                self.bodies.read()
+                v = self.bodies.velocities()
+                self.odometer_m += np.hypot(v[:, 0], v[:, 1]) * dt
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(phase_s)

@@ -1,0 +1,80 @@
+"""Every robot's body state in one call (``pymunk.batch``), instead of attribute access per robot.
+
+Per robot and physics step, the drive needs its body's heading and sets its
+control body's velocity, and the odometer reads the body's speed. At 10,000
+robots, a Python attribute access each costs more than the pymunk step. The
+table reads the angle and velocity of every body in the space into numpy
+arrays, and writes the control bodies' velocities back in one call. The rows
+follow pymunk's iteration order, which changes when bodies are added, so the
+row of each body is looked up again whenever the body ids change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+import pymunk.batch as batch
+
+F = batch.BodyFields
+FLAGS = F.BODY_ID | F.ANGLE | F.POSITION | F.VELOCITY | F.ANGULAR_VELOCITY
+WRITE = F.VELOCITY | F.ANGULAR_VELOCITY
+
+
+class BodyTable:
+    def __init__(self, space: pymunk.Space) -> None:
+        self.space = space
+        layout = batch.get_body_layout(FLAGS)
+        self.stride = layout.float_stride
+        self.col = {f: layout[f][0] for f in (F.ANGLE, F.POSITION, F.VELOCITY, F.ANGULAR_VELOCITY)}
+        write = batch.get_body_layout(WRITE)
+        self.write_col = {f: write[f][0] for f in (F.VELOCITY, F.ANGULAR_VELOCITY)}
+        self.write_stride = write.float_stride
+        self.bodies: list[pymunk.Body] = []
+        self.controls: list[pymunk.Body] = []
+        self._ids = np.zeros(0, np.uintp)
+        self._buffer = batch.Buffer()
+        self.rows = np.zeros(0, int)
+        self.control_rows = np.zeros(0, int)
+        self.state = np.zeros((0, self.stride))
+
+    def add(self, body: pymunk.Body, control: pymunk.Body) -> None:
+        self.bodies.append(body)
+        self.controls.append(control)
+        self._ids = np.zeros(0, np.uintp)  # look the rows up again
+
+    def read(self) -> np.ndarray:
+        """(bodies in the space, stride) floats; robot i's row is ``rows[i]``."""
+        self._buffer.clear()
+        batch.get_space_bodies(self.space, FLAGS, self._buffer)
+        ids = np.frombuffer(self._buffer.int_buf(), np.uintp)
+        if not np.array_equal(ids, self._ids):
+            row_of = {int(i): r for r, i in enumerate(ids)}
+            self.rows = np.array([row_of[b.id] for b in self.bodies], int)
+            self.control_rows = np.array([row_of[b.id] for b in self.controls], int)
+            self._ids = ids.copy()
+        self.state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
+        return self.state
+
+    def angles(self) -> np.ndarray:
+        return self.state[self.rows, self.col[F.ANGLE]]
+
+    def positions(self) -> np.ndarray:
+        c = self.col[F.POSITION]
+        return self.state[self.rows, c:c + 2]
+
+    def velocities(self) -> np.ndarray:
+        c = self.col[F.VELOCITY]
+        return self.state[self.rows, c:c + 2]
+
+    def write_controls(self, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
+        """Set the control bodies' velocities; every other body keeps the velocity just read."""
+        v, w = self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY]
+        out = np.empty((len(self.state), self.write_stride))
+        wv, ww = self.write_col[F.VELOCITY], self.write_col[F.ANGULAR_VELOCITY]
+        out[:, wv:wv + 2] = self.state[:, v:v + 2]
+        out[:, ww] = self.state[:, w]
+        rows = self.control_rows
+        out[rows, wv], out[rows, wv + 1], out[rows, ww] = vx, vy, angular
+        buffer = batch.Buffer()
+        buffer.set_float_buf(out.tobytes())
+        batch.set_space_bodies(self.space, WRITE, buffer)
