@@ -12,6 +12,7 @@ CONTROLLERS: dict[str, str] = {
     "avoid": "agents.avoid:AvoidAgent",
     "beacon": "agents.beacon:BeaconAgent",
     "lamp": "agents.lamp:LampAgent",
+    "random_walk": "agents.random_walk:RandomWalkAgent",
 }
 
 

@@ -122,3 +122,47 @@ class Agent(Protocol):
     def reset(self, info: AgentInfo) -> None: ...
 
     def step(self, obs: Observation) -> Action: ...
+
+
+# --- population interface -------------------------------------------------------------------
+# One call steps every robot of a kind with numpy, for swarms too large for a Python call per
+# robot per tick. The contract is the per-robot one, stacked: row i of each array is robot
+# ``robot_ids[i]``. All robots of a population tick together (one phase).
+
+
+@dataclass(frozen=True)
+class PopulationObservation:
+    t_s: float
+    tick: int
+    proximity: np.ndarray
+    """(robots, sensors) readings, as ``Observation.proximity``."""
+    floor: np.ndarray
+    """(robots, floor sensors)."""
+    wheel_steps: np.ndarray
+    """(robots, 2) cumulative encoder counts, int64."""
+    rx: tuple[tuple[RxFrame, ...], ...] = ()
+    """Frames received since the last tick, one tuple per robot."""
+
+
+@dataclass(frozen=True)
+class PopulationAction:
+    wheels: np.ndarray
+    """(robots, 2) wheel speeds in rad/s."""
+    tx: tuple[tuple[int, TxFrame], ...] = ()
+    """(row, frame) pairs: robot ``robot_ids[row]`` sends ``frame``."""
+
+
+@dataclass
+class PopulationInfo:
+    robot_ids: tuple[int, ...]
+    platform: PlatformSpec
+    control_period_s: float
+    params: dict[str, Any] = field(default_factory=dict)
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+
+
+@runtime_checkable
+class PopulationAgent(Protocol):
+    def reset(self, info: PopulationInfo) -> None: ...
+
+    def step(self, obs: PopulationObservation) -> PopulationAction: ...

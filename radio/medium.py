@@ -40,6 +40,7 @@ from radio.links import Shadowing
 INTERFERENCE_FLOOR_FACTOR = 10 ** (1 / 10) - 1  # interference that lifts the floor by 1 dB
 PREAMBLE_S = phy.PREAMBLE_BYTES * phy.BYTE_S
 BIT_S = 1.0 / phy.BIT_RATE_BPS
+BER_UNDERFLOW_SINR = 75.0  # exp(-10 g), annex E's largest term, is 0.0 in float64 beyond g = 74.5 (18.7 dB)
 
 
 @dataclass
@@ -144,8 +145,8 @@ class Medium:
         sender.transmitting = True
         others = [n for n in self.nodes if n != frame.source]
         if others:
-            for receiver, p_dbm in zip(others, self.received_power_dbm(frame.source, others), strict=True):
-                p_mw = float(phy.db_to_mw(p_dbm))
+            powers_mw = phy.db_to_mw(self.received_power_dbm(frame.source, others)).tolist()
+            for receiver, p_mw in zip(others, powers_mw, strict=True):
                 if p_mw >= self.cutoff_mw:
                     tx.power_mw[receiver] = p_mw
                     self._signal_starts(receiver, tx, p_mw)
@@ -203,6 +204,8 @@ class Medium:
             total_bits = (phy.SHR_PHR_BYTES - phy.PREAMBLE_BYTES + psdu) * 8
             prr = float(phy.cc2420_prr(10 * math.log10(sinr_linear)))
             return -math.inf if prr <= 0 else (bits / total_bits) * math.log(prr)
+        if sinr_linear > BER_UNDERFLOW_SINR:  # every term of annex E's sum underflows: BER is exactly 0
+            return 0.0
         ber = float(phy.oqpsk_ber(sinr_linear))
         return -math.inf if ber >= 1 else bits * math.log1p(-ber)
 

@@ -20,6 +20,8 @@ is one robot's view of its row.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 import pymunk
 
@@ -28,44 +30,54 @@ from testbed.platforms import Platform
 
 
 class DriveTable:
-    """Wheel commands, wheel angles and drive constants of every robot in a world, one row each."""
+    """Wheel commands, wheel angles and drive constants of every robot in a world, one row each.
+
+    The arrays grow by doubling, so adding N robots costs O(N); the public names are views of the rows in use.
+    """
+
+    FIELDS: ClassVar[dict[str, int]] = {  # name: columns (0 for a vector)
+        "wheels_rad_s": 2, "wheel_angle_rad": 2, "enabled": 0, "wheel_radius_m": 0, "axle_m": 0,
+        "max_wheel_speed_rad_s": 0}
 
     def __init__(self) -> None:
-        self.wheels_rad_s = np.zeros((0, 2))
-        self.wheel_angle_rad = np.zeros((0, 2))
-        self.enabled = np.zeros(0, bool)
-        self.wheel_radius_m = np.zeros(0)
-        self.axle_m = np.zeros(0)
-        self.max_wheel_speed_rad_s = np.zeros(0)
+        self.count = 0
+        self._rows = {name: np.zeros((8, width) if width else 8, bool if name == "enabled" else float)
+                      for name, width in self.FIELDS.items()}
 
     def __len__(self) -> int:
-        return len(self.enabled)
+        return self.count
+
+    def _view(self, name: str) -> np.ndarray:
+        return self._rows[name][:self.count]
+
+    wheels_rad_s = property(lambda self: self._view("wheels_rad_s"), doc="(robots, 2) commanded, rad/s")
+    wheel_angle_rad = property(lambda self: self._view("wheel_angle_rad"), doc="(robots, 2) turned so far")
+    enabled = property(lambda self: self._view("enabled"), doc="False for a dead robot")
+    wheel_radius_m = property(lambda self: self._view("wheel_radius_m"))
+    axle_m = property(lambda self: self._view("axle_m"))
+    max_wheel_speed_rad_s = property(lambda self: self._view("max_wheel_speed_rad_s"))
 
     def add(self, platform: Platform) -> int:
-        spec = platform.spec
-        self.wheels_rad_s = np.vstack([self.wheels_rad_s, [0.0, 0.0]])
-        self.wheel_angle_rad = np.vstack([self.wheel_angle_rad, [0.0, 0.0]])
-        self.enabled = np.append(self.enabled, True)
-        self.wheel_radius_m = np.append(self.wheel_radius_m, spec.wheel_radius_m)
-        self.axle_m = np.append(self.axle_m, spec.axle_m)
-        self.max_wheel_speed_rad_s = np.append(self.max_wheel_speed_rad_s, spec.max_wheel_speed_rad_s)
-        return len(self) - 1
-
-    def command_all(self, wheels_rad_s: np.ndarray) -> None:
-        """Every robot's wheel speeds at once (the population interface), clipped to each platform's limit."""
-        limit = self.max_wheel_speed_rad_s[:, None]
-        self.wheels_rad_s = np.minimum(np.maximum(np.asarray(wheels_rad_s, float), -limit), limit)
+        if self.count == len(self._rows["enabled"]):
+            self._rows = {k: np.concatenate([v, np.zeros_like(v)]) for k, v in self._rows.items()}
+        spec, i = platform.spec, self.count
+        self.count += 1
+        self.enabled[i] = True
+        self.wheel_radius_m[i], self.axle_m[i] = spec.wheel_radius_m, spec.axle_m
+        self.max_wheel_speed_rad_s[i] = spec.max_wheel_speed_rad_s
+        return i
 
     def control_velocities(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The control bodies' (vx, vy, angular velocity) for the coming step, from the bodies' headings."""
         wheels = np.where(self.enabled[:, None], self.wheels_rad_s, 0.0)
         left, right = wheels[:, 0], wheels[:, 1]
         speed = self.wheel_radius_m * (left + right) / 2
-        return speed * np.cos(angles_rad), speed * np.sin(angles_rad), self.wheel_radius_m * (right - left) / self.axle_m
+        angular = self.wheel_radius_m * (right - left) / self.axle_m
+        return speed * np.cos(angles_rad), speed * np.sin(angles_rad), angular
 
     def turn(self, dt_s: float) -> None:
         """Turn the wheels through one step (encoders count this, slipping or not)."""
-        self.wheel_angle_rad += np.where(self.enabled[:, None], self.wheels_rad_s, 0.0) * dt_s
+        self.wheel_angle_rad[:] += np.where(self.enabled[:, None], self.wheels_rad_s, 0.0) * dt_s
 
 
 class DifferentialDrive:

@@ -8,6 +8,8 @@ faults) with ``every``. SimPy time is seconds.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable, Iterator
 from typing import Any, Protocol
 
@@ -23,6 +25,10 @@ from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.robot import Robot
 
+BATCH_MIN_ROBOTS = 32
+"""From this many robots the physics step reads and writes body state in batches (bench/scale.py: below it,
+the batch buffers cost more than the per-robot attribute access they save)."""
+
 
 class Radio(Protocol):
     """What the world needs of a radio network (``radio.network.RadioNetwork``)."""
@@ -35,7 +41,8 @@ class Radio(Protocol):
 
 
 class World:
-    def __init__(self, arena: Arena, seed: int, physics_dt_s: float = 0.01, sensor_noise: bool = True) -> None:
+    def __init__(self, arena: Arena, seed: int, physics_dt_s: float = 0.01, sensor_noise: bool = True,
+                 physics_iterations: int = 20) -> None:
         self.arena, self.physics_dt_s, self.sensor_noise = arena, physics_dt_s, sensor_noise
         self.streams = Streams(seed)
         self.env = simpy.Environment()
@@ -43,12 +50,16 @@ class World:
         self.space.gravity = (0.0, 0.0)
         # Chipmunk's defaults assume pixel units; in metres they must shrink.
         self.space.collision_slop = 1e-4
-        self.space.iterations = 20
+        self.space.iterations = physics_iterations
+        self.physics_wall_s = 0.0
+        """Wall time spent in the physics step (drive, pymunk, odometer): for benchmarks, never for results."""
+        self.control_wall_s = 0.0
+        """Wall time in per-robot control ticks (sensing, agent, actuation, radio sends): for benchmarks."""
         self.movables = arena.build(self.space)
         self.robots: list[Robot] = []
         self.drives = DriveTable()
         self.bodies = BodyTable(self.space)
-        self.odometer_m = np.zeros(0)
+        self._odometer_m = np.zeros(8)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
         self.radio: Radio | None = None
@@ -74,7 +85,8 @@ class World:
                       self.drives)
         self.robots.append(robot)
         self.bodies.add(robot.body, robot.drive.control)
-        self.odometer_m = np.append(self.odometer_m, 0.0)
+        if len(self.robots) > len(self._odometer_m):
+            self._odometer_m = np.concatenate([self._odometer_m, np.zeros_like(self._odometer_m)])
         self._by_shape[robot.shape] = robot
         self.inboxes[robot.id] = []
         if self.radio is not None:
@@ -92,6 +104,12 @@ class World:
     def _receive(self, node: int, payload: bytes, source: int, rssi_dbm: float, t_s: float) -> None:
         if node in self.inboxes and self.robots[node].alive:
             self.deliver(node, RxFrame(payload, source, rssi_dbm, t_s))
+
+    def add_population(self, name: str, robots: list[Robot], agent: Any, params: dict[str, Any] | None = None,
+                       period_s: float | None = None, phase_s: float = 0.0) -> Any:
+        """Tick ``agent`` (a ``PopulationAgent``) for all ``robots`` at once, every control period."""
+        from testbed.population import Population
+        return Population(self, name, robots, agent, params, period_s, phase_s)
 
     def add_agent(self, robot: Robot, agent: Agent, params: dict[str, Any] | None = None,
                   period_s: float | None = None, phase_s: float | None = None) -> None:
@@ -139,6 +157,11 @@ class World:
             self.stop_reason = reason
             self._stop.succeed()
 
+    @property
+    def odometer_m(self) -> np.ndarray:
+        """Distance each robot's body has travelled (m), by robot id."""
+        return self._odometer_m[:len(self.robots)]
+
     def deliver(self, robot_id: int, frame: RxFrame) -> None:
         """Hand a received frame to a robot; its agent sees it at its next tick."""
         self.inboxes[robot_id].append(frame)
@@ -152,21 +175,47 @@ class World:
         dt = self.physics_dt_s
         while True:
             yield self.env.timeout(dt)
-            if self.robots:
-                self.bodies.read()
-                self.bodies.write_controls(*self.drives.control_velocities(self.bodies.angles()))
-                self.drives.turn(dt)
-            self.space.step(dt)
-            self.physics_steps += 1
-            if self.robots:
-                self.bodies.read()
-                v = self.bodies.velocities()
-                self.odometer_m += np.hypot(v[:, 0], v[:, 1]) * dt
+            start = time.perf_counter()
+            if len(self.robots) >= BATCH_MIN_ROBOTS:
+                self._drive_batched(dt)
+            else:
+                self._drive_each(dt)
+            self.physics_wall_s += time.perf_counter() - start
+
+    def _drive_batched(self, dt: float) -> None:
+        """One physics step with every robot's drive and odometer in numpy (``pymunk.batch``)."""
+        self.bodies.read()
+        self.bodies.write_controls(*self.drives.control_velocities(self.bodies.angles()))
+        self.drives.turn(dt)
+        self.space.step(dt)
+        self.physics_steps += 1
+        self.bodies.read()
+        v = self.bodies.velocities()
+        self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
+
+    def _drive_each(self, dt: float) -> None:
+        """The same step robot by robot: faster for a few robots (no batch buffers), bit-identical (tested)."""
+        drives = self.drives
+        wheels = np.where(drives.enabled[:, None], drives.wheels_rad_s, 0.0).tolist()
+        for robot, (left, right) in zip(self.robots, wheels, strict=True):
+            spec = robot.platform.spec
+            speed = spec.wheel_radius_m * (left + right) / 2
+            angle = robot.body.angle
+            robot.drive.control.velocity = (speed * math.cos(angle), speed * math.sin(angle))
+            robot.drive.control.angular_velocity = spec.wheel_radius_m * (right - left) / spec.axle_m
+        drives.turn(dt)
+        self.space.step(dt)
+        self.physics_steps += 1
+        odometer = self.odometer_m
+        for i, robot in enumerate(self.robots):
+            v = robot.body.velocity
+            odometer[i] += math.hypot(v.x, v.y) * dt
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(phase_s)
         tick = 0
         while robot.alive:
+            start = time.perf_counter()
             inbox = self.inboxes[robot.id]
             rx, inbox[:] = tuple(inbox), []
             action: Action = agent.step(robot.observe(self.env.now, tick, rx))
@@ -178,6 +227,7 @@ class World:
                     self.radio.send(robot.id, frame.payload, frame.destination)
             tick += 1
             robot.counters.ticks = tick
+            self.control_wall_s += time.perf_counter() - start
             yield self.env.timeout(phase_s + tick * period_s - self.env.now)
 
     # --- collision bookkeeping --------------------------------------------------------

@@ -11,6 +11,7 @@ SCENARIOS: dict[str, str] = {
     "avoid": "runs.scenarios.avoid:AVOID",
     "range_test": "runs.scenarios.range_test:RANGE_TEST",
     "lamp": "runs.scenarios.lamp:LAMP",
+    "scale": "runs.scenarios.scale:SCALE",
 }
 
 

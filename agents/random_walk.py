@@ -1,0 +1,120 @@
+"""Run-and-tumble random walk with IR avoidance and a 1 Hz beacon: the scale scenario's controller.
+
+Drive straight; when an obstacle is near in front, turn in place away from it
+for ``turn_s``; tumble (turn for a random time, either way) with probability
+``tumble_rate_hz`` per second. Every ``beacon_period_s`` (the nearest whole
+number of ticks) broadcast a beacon (``BEACON``: id, sequence number, encoder
+counts), robot i at ticks i, i + period, ...: spread out, not all at once;
+and count the beacons heard.
+
+Two forms of one controller: ``RandomWalkAgent`` (one robot, the agent
+contract) and ``RandomWalkPopulation`` (every robot of a kind in one numpy
+call). Given the same observations and with ``tumble_rate_hz = 0`` they act
+identically (tested); with tumbles their random draws differ (one stream per
+robot against one per population).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.api import (
+    Action,
+    AgentInfo,
+    Observation,
+    PlatformSpec,
+    PopulationAction,
+    PopulationInfo,
+    PopulationObservation,
+    TxFrame,
+)
+
+BEACON = struct.Struct("<HHii")  # robot id, sequence number, left and right encoder counts
+
+
+@dataclass(frozen=True)
+class RandomWalkParams:
+    speed_fraction: float = 0.5
+    turn_s: float = 0.6
+    tumble_rate_hz: float = 0.1
+    tumble_max_s: float = 1.5
+    beacon_period_s: float = 1.0
+    front_half_angle_rad: float = math.radians(50)
+
+    @classmethod
+    def of(cls, params: dict) -> RandomWalkParams:
+        return cls(**{k: v for k, v in params.items() if k in cls.__dataclass_fields__})
+
+
+def front_sensors(spec: PlatformSpec, half_angle_rad: float) -> tuple[list[int], list[int]]:
+    """Indices of the front sensors on the left (positive angle) and on the right."""
+    angles = [math.remainder(a, math.tau) for a in spec.proximity_angles_rad]
+    left = [i for i, a in enumerate(angles) if 0 <= a <= half_angle_rad]
+    right = [i for i, a in enumerate(angles) if -half_angle_rad <= a < 0]
+    return left, right
+
+
+def near(spec: PlatformSpec, readings: np.ndarray) -> np.ndarray:
+    return readings > spec.proximity_near if spec.proximity_rises_near else readings < spec.proximity_near
+
+
+class RandomWalkPopulation:
+    def reset(self, info: PopulationInfo) -> None:
+        self.info, self.p, self.rng = info, RandomWalkParams.of(info.params), info.rng
+        spec, n = info.platform, len(info.robot_ids)
+        self.left, self.right = front_sensors(spec, self.p.front_half_angle_rad)
+        self.cruise = self.p.speed_fraction * spec.max_wheel_speed_rad_s
+        self.turn_left_s = np.zeros(n)  # > 0: turning counter-clockwise for this long; < 0: clockwise
+        self.ids = np.asarray(info.robot_ids)
+        period = self.p.beacon_period_s  # inf: never; else the nearest whole number of ticks
+        self.beacon_every = 0 if math.isinf(period) else max(1, round(period / info.control_period_s))
+        self.seq = np.zeros(n, int)
+        self.heard_total = np.zeros(n, int)
+
+    def step(self, obs: PopulationObservation) -> PopulationAction:
+        spec, dt, n = self.info.platform, self.info.control_period_s, len(self.ids)
+        close = near(spec, obs.proximity)
+        left_near, right_near = close[:, self.left].any(axis=1), close[:, self.right].any(axis=1)
+        blocked = (left_near | right_near) & (self.turn_left_s == 0)
+        away = np.where(left_near & ~right_near, -1.0, 1.0)  # obstacle on the left: turn clockwise
+        self.turn_left_s = np.where(blocked, away * self.p.turn_s, self.turn_left_s)
+        if self.p.tumble_rate_hz > 0:
+            tumble = (self.rng.random(n) < self.p.tumble_rate_hz * dt) & (self.turn_left_s == 0)
+            length = self.rng.uniform(-self.p.tumble_max_s, self.p.tumble_max_s, n)
+            self.turn_left_s = np.where(tumble, length, self.turn_left_s)
+        sign = np.sign(self.turn_left_s)
+        wheels = np.where(sign[:, None] == 0, self.cruise, np.stack([-sign, sign], axis=1) * self.cruise)
+        self.turn_left_s = np.where(np.abs(self.turn_left_s) <= dt + 1e-12, 0.0,
+                                    self.turn_left_s - sign * dt)
+        for row, frames in enumerate(obs.rx):
+            if frames:
+                self.heard_total[row] += len(frames)
+        tx: tuple = ()
+        if self.beacon_every:
+            # robot i beacons at ticks = i (mod the beacon period): spread out, not all at once
+            due = np.flatnonzero((obs.tick - self.ids) % self.beacon_every == 0)
+            self.seq[due] = (self.seq[due] + 1) & 0xFFFF
+            steps = obs.wheel_steps
+            tx = tuple((int(row), TxFrame(BEACON.pack(int(self.ids[row]), int(self.seq[row]), int(steps[row, 0]),
+                                                      int(steps[row, 1])))) for row in due)
+        return PopulationAction(wheels=wheels, tx=tx)
+
+
+class RandomWalkAgent:
+    """The same controller for one robot, as a population of one."""
+
+    def reset(self, info: AgentInfo) -> None:
+        self.population = RandomWalkPopulation()
+        self.population.reset(PopulationInfo((info.robot_id,), info.platform, info.control_period_s,
+                                             info.params, info.rng))
+
+    def step(self, obs: Observation) -> Action:
+        action = self.population.step(PopulationObservation(
+            obs.t_s, obs.tick, np.asarray([obs.proximity]), np.asarray([obs.floor]),
+            np.asarray([obs.wheel_steps]), (obs.rx,)))
+        left, right = action.wheels[0]
+        return Action(wheels=(float(left), float(right)), tx=tuple(frame for _, frame in action.tx))

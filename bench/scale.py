@@ -1,0 +1,199 @@
+"""Scale: simulated seconds per wall second, robot-seconds per wall second and peak memory, N = 10 to 10,000.
+
+The scale scenario (runs/scenarios/scale.py): random-walking e-pucks with IR,
+floor sensors and odometry, beaconing at 1 Hz over the radio, on a table
+grown with N at seed 002's density. Each configuration runs in a fresh
+subprocess, so its peak resident memory is its own (``ru_maxrss``); setup
+(placing and building N robots) is timed apart and not in the rates.
+
+Per N, side by side:
+- ``population``: every robot ticked by one numpy call (the vectorized path),
+  radio off, then radio on; ``per_robot``: one agent call and pymunk ray
+  casts per robot (the reference path), radio off.
+- Time by layer: physics (drive, pymunk step, odometer), sensors (ray casts,
+  floor, encoders, inbox collection), agents (the controller), and the rest
+  (radio MAC, medium and network, plus the SimPy kernel) as total minus those.
+
+Before/after ratios of each optimization, measured in this run:
+- batch body state (pymunk.batch) against the per-robot attribute loop it
+  replaced: one physics step at N robots;
+- batched ray casts against pymunk ``segment_query_first`` per ray: one IR
+  sweep of every robot;
+- the radio's exact BER shortcut (annex E underflows above 18.7 dB) against
+  evaluating the sum every time: the same radio run.
+
+With the radio on, every beacon reaches every robot on these tables (the
+-110 dBm cutoff lies about 130 m away at 0 dBm), so radio work grows as N^2;
+at N >= 1000 it runs for ``--radio-duration`` only.
+
+Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
+Final line: key=value for the largest N (rtf without radio, rtf with radio, peak memory).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import subprocess
+import sys
+import time
+
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
+
+from agents.random_walk import RandomWalkPopulation  # noqa: E402
+from radio import medium  # noqa: E402
+from radio.config import RadioConfig  # noqa: E402
+from radio.network import RadioNetwork  # noqa: E402
+from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
+from testbed.placement import random_poses  # noqa: E402
+from testbed.platforms import EPUCK  # noqa: E402
+from testbed.world import World  # noqa: E402
+
+
+def build(n: int, interface: str, radio: bool, seed: int = 1):
+    p = ScaleParams(robots=n, interface=interface, radio=RadioConfig() if radio else None)
+    world = World(SCALE.arena(p), seed)
+    network = None
+    if radio:
+        network = RadioNetwork(world.env, p.radio, world.streams.get)
+        world.attach_radio(network, p.radio.antenna_height_m)
+    poses = random_poses(n, (0.0, 0.0, *world.arena.area_m), EPUCK.radius_m, world.streams.get("placement"))
+    robots = [world.add_robot(EPUCK, pose) for pose in poses]
+    params = {"beacon_period_s": 1.0 if radio else math.inf}
+    population = None
+    if interface == "population":
+        population = world.add_population("epuck", robots, RandomWalkPopulation(), params)
+    else:
+        from agents.random_walk import RandomWalkAgent
+        for robot in robots:
+            world.add_agent(robot, RandomWalkAgent(), params, phase_s=0.0)
+    return world, population, network
+
+
+def one(n: int, interface: str, radio: bool, duration_s: float, ber_shortcut: bool) -> dict:
+    """One configuration, in this process: rates, layers, peak memory."""
+    if not ber_shortcut:
+        medium.BER_UNDERFLOW_SINR = math.inf
+    start = time.perf_counter()
+    world, population, network = build(n, interface, radio)
+    setup = time.perf_counter() - start
+    start = time.perf_counter()
+    world.run(duration_s)
+    wall = time.perf_counter() - start
+    layers = {"physics": world.physics_wall_s}
+    if population is not None:
+        layers.update(population.timing_s)
+    else:
+        layers["sensors+agents"] = world.control_wall_s  # per-robot ticks: sensing and agent together
+    layers["radio+kernel"] = wall - sum(layers.values())
+    return {"n": n, "interface": interface, "radio": radio, "duration_s": duration_s, "setup_s": setup,
+            "wall_s": wall, "rtf": duration_s / wall, "robot_s_per_s": n * duration_s / wall,
+            "layers_s_per_sim_s": {k: v / duration_s for k, v in layers.items()},
+            "frames_sent": sum(c.sent for c in network.counters.values()) if network else 0,
+            "peak_mem_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, ber_shortcut: bool = True) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--one", str(n), interface, str(int(radio)), str(duration_s),
+           str(int(ber_shortcut))]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def physics_step_ratio(n: int, steps: int = 50) -> tuple[float, float]:
+    """Wall ms per physics step (drive, pymunk step, odometer): batch table against attribute access per robot.
+
+    The world picks the faster of the two by N (``testbed.world.BATCH_MIN_ROBOTS``); both give the same bits."""
+    world, _, _ = build(n, "population", False)
+    for i, r in enumerate(world.robots):
+        r.drive.command(3.0 - i % 3, 3.0)
+    dt = world.physics_dt_s
+    start = time.perf_counter()
+    for _ in range(steps):
+        world._drive_batched(dt)
+    batched = (time.perf_counter() - start) / steps * 1000
+    start = time.perf_counter()
+    for _ in range(steps):
+        world._drive_each(dt)
+    reference = (time.perf_counter() - start) / steps * 1000
+    return batched, reference
+
+
+def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
+    """Wall ms for one IR sweep of every robot: batched ray casts against pymunk queries per ray."""
+    world, population, _ = build(n, "population", False)
+    start = time.perf_counter()
+    for _ in range(sweeps):
+        population.proximity_distances_m()
+    batched = (time.perf_counter() - start) / sweeps * 1000
+    start = time.perf_counter()
+    for _ in range(sweeps):
+        for r in world.robots:
+            r.proximity.distances_m(world.space, r.body, r.query_filter)
+    reference = (time.perf_counter() - start) / sweeps * 1000
+    return batched, reference
+
+
+def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "--one":
+        n, interface, radio, duration, shortcut = sys.argv[2:7]
+        print(json.dumps(one(int(n), interface, radio == "1", float(duration), shortcut == "1")))
+        return
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000])
+    parser.add_argument("--duration", type=float, default=None, help="simulated s, radio off (default 2000/N, 1-20)")
+    parser.add_argument("--radio-duration", type=float, default=None,
+                        help="simulated s, radio on (default 20000/N^2 s, 0.05-20)")
+    parser.add_argument("--per-robot-max", type=int, default=1000, help="largest N for the per-robot reference run")
+    args = parser.parse_args()
+    rows = []
+    print(f"{'N':>6} {'config':>18} {'rtf':>9} {'robot-s/s':>10} {'setup s':>8} {'peak MB':>8}  "
+          "wall s per simulated s: physics / sensors / agents / radio+kernel")
+    for n in args.robots:
+        duration = args.duration or min(20.0, max(1.0, 2000.0 / n))
+        radio_duration = args.radio_duration or min(20.0, max(0.05, 20000.0 / n ** 2))
+        configs = [("population", False, duration), ("population", True, radio_duration)]
+        if n <= args.per_robot_max:
+            configs.append(("per_robot", False, duration))
+        for interface, radio, d in configs:
+            r = subprocess_one(n, interface, radio, d)
+            rows.append(r)
+            layers = r["layers_s_per_sim_s"]
+            if "sensors+agents" in layers:
+                split = (f"{layers['physics']:.3f} / {layers['sensors+agents']:.3f} (sensors+agents) / "
+                         f"{layers['radio+kernel']:.3f}")
+            else:
+                split = " / ".join(f"{layers[k]:.3f}" for k in ("physics", "sensors", "agents", "radio+kernel"))
+            name = f"{interface}{' +radio' if radio else ''}"
+            print(f"{n:>6} {name:>18} {r['rtf']:>9.2f} {r['robot_s_per_s']:>10.0f} {r['setup_s']:>8.2f} "
+                  f"{r['peak_mem_mb']:>8.0f}  {split}   ({d:g} s simulated)", flush=True)
+    print("before/after, same run:")
+    for n in args.robots:
+        batched, reference = physics_step_ratio(n, steps=max(5, min(100, 20000 // n)))
+        print(f"  N={n:>5} physics step: batched {batched:.3f} ms, per-robot {reference:.3f} ms, "
+              f"ratio {reference / batched:.2f}")
+        batched, reference = ray_cast_ratio(n, sweeps=max(2, min(20, 20000 // n)))
+        print(f"  N={n:>5} IR sweep: batched {batched:.3f} ms, pymunk per ray {reference:.3f} ms, "
+              f"ratio {reference / batched:.2f}")
+        per = [r for r in rows if r["n"] == n and not r["radio"]]
+        if len(per) == 2:
+            print(f"  N={n:>5} whole run, population / per-robot rtf ratio {per[0]['rtf'] / per[1]['rtf']:.2f}")
+    n_radio = min(args.robots, key=lambda n: abs(n - 100))
+    on = subprocess_one(n_radio, "population", True, 5.0)
+    off = subprocess_one(n_radio, "population", True, 5.0, ber_shortcut=False)
+    print(f"  N={n_radio:>5} radio run: BER shortcut rtf {on['rtf']:.2f}, without {off['rtf']:.2f}, "
+          f"ratio {on['rtf'] / off['rtf']:.2f}")
+    big = [r for r in rows if r["n"] == max(args.robots)]
+    no_radio = next(r for r in big if r["interface"] == "population" and not r["radio"])
+    with_radio = next(r for r in big if r["radio"])
+    print(f"robots={no_radio['n']} rtf={no_radio['rtf']:.3f} rtf_radio={with_radio['rtf']:.4f} "
+          f"robot_s_per_s={no_radio['robot_s_per_s']:.0f} peak_mem_mb={max(r['peak_mem_mb'] for r in big):.0f} "
+          f"physics_s_per_s={no_radio['layers_s_per_sim_s']['physics']:.3f} "
+          f"sensors_s_per_s={no_radio['layers_s_per_sim_s']['sensors']:.3f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""Many robots of one platform ticked by one population agent: sensing and actuation in numpy.
+
+The per-robot path (``World.add_agent``) calls an agent per robot per tick,
+casting each IR ray through pymunk. A population ticks all its robots at one
+instant (one phase, not one per robot), casts every ray with
+``testbed.raycast``, reads floor sensors and encoders as arrays, and commands
+all drives at once. Sensor noise is drawn from one stream per population
+(``population/<name>/...``), not one per robot: for the same seed the draws
+differ from the per-robot path's, the models are the same. With noise off the
+two paths give the same observations to rounding (tested).
+
+Simplification: rays see robots and walls analytically; static obstacles and
+movable objects, if the arena has any, are found with pymunk queries per ray
+(correct, but slow at scale).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+import simpy
+
+from agents.api import PopulationAgent, PopulationInfo, PopulationObservation
+from testbed.raycast import ray_distances_m
+from testbed.robot import Robot
+
+
+class Population:
+    def __init__(self, world: Any, name: str, robots: Sequence[Robot], agent: PopulationAgent,
+                 params: dict[str, Any] | None = None, period_s: float | None = None, phase_s: float = 0.0) -> None:
+        platforms = {r.platform.spec.name for r in robots}
+        if len(platforms) != 1:
+            raise ValueError(f"a population has one platform; got {sorted(platforms)}")
+        self.world, self.name, self.robots, self.agent = world, name, list(robots), agent
+        self.platform = robots[0].platform
+        spec = self.platform.spec
+        self.period_s = period_s or spec.control_period_s
+        self.ids = np.array([r.id for r in robots])
+        self.drive_rows = np.array([r.drive.index for r in robots])
+        self.radii_m = np.zeros(0)
+        self.offsets_m = np.asarray(self.platform.proximity_positions_m, float).reshape(-1, 2)
+        self.angles_rad = np.asarray(spec.proximity_angles_rad, float)
+        self.floor_offsets_m = np.asarray(self.platform.floor_positions_m, float).reshape(-1, 2)
+        self.steps_per_rad = spec.steps_per_revolution / math.tau
+        self.last_true = np.zeros((len(robots), 2))
+        self.slip = np.zeros((len(robots), 2))
+        streams = world.streams
+        self.rng = {k: streams.get(f"population/{name}/{k}") for k in ("proximity", "floor", "odometry")}
+        self.ticks = 0
+        self.timing_s = {"sensors": 0.0, "agents": 0.0}
+        agent.reset(PopulationInfo(tuple(int(i) for i in self.ids), spec, self.period_s, dict(params or {}),
+                                   streams.get(f"population/{name}/agent")))
+        world.env.process(self._control(phase_s))
+
+    # --- sensing ------------------------------------------------------------------------
+    def _walls(self) -> tuple[np.ndarray, np.ndarray, float]:
+        arena = self.world.arena
+        x0, y0, x1, y1 = arena.table_bounds_m
+        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        segments = [(corners[i], corners[(i + 1) % 4]) for i in range(4)] + list(arena.walls)
+        return (np.array([a for a, _ in segments], float), np.array([b for _, b in segments], float),
+                arena.wall_thickness_m / 2)
+
+    def proximity_distances_m(self) -> np.ndarray:
+        world = self.world
+        bodies = world.bodies
+        bodies.read()
+        positions, angles = bodies.positions(), bodies.angles()
+        poses = np.column_stack([positions, angles])
+        if len(self.radii_m) != len(world.robots):  # robots were added since the last tick
+            self.radii_m = np.array([r.platform.radius_m for r in world.robots])
+        everyone = ray_distances_m(poses, self.radii_m, self.offsets_m, self.angles_rad,
+                                   self.platform.proximity_table[-1][0], self._walls())
+        distances = everyone[self.ids]
+        if world.arena.obstacles or world.arena.movables:  # rare: let pymunk find the other shapes
+            for row, robot in enumerate(self.robots):
+                distances[row] = np.minimum(distances[row], robot.proximity.distances_m(
+                    world.space, robot.body, robot.query_filter))
+        self.poses = poses[self.ids]
+        return distances
+
+    def observe(self, t_s: float, tick: int) -> PopulationObservation:
+        p, noise = self.platform, self.world.sensor_noise
+        distances = np.minimum(self.proximity_distances_m(), p.proximity_table[-1][0])
+        proximity = p.proximity_reading(distances)
+        if noise:
+            proximity = proximity * (1.0 + p.proximity_noise(distances)
+                                     * self.rng["proximity"].standard_normal(distances.shape))
+        x, y, h = self.poses[:, 0:1], self.poses[:, 1:2], self.poses[:, 2:3]
+        c, s = np.cos(h), np.sin(h)
+        fx, fy = self.floor_offsets_m[:, 0][None], self.floor_offsets_m[:, 1][None]
+        floor = p.floor_black + (p.floor_white - p.floor_black) * self.world.arena.floor_reflectance(
+            x + c * fx - s * fy, y + s * fx + c * fy)
+        if noise and floor.size:
+            floor = floor * (1.0 + p.floor_relative_noise * self.rng["floor"].standard_normal(floor.shape))
+        true = self.world.drives.wheel_angle_rad[self.drive_rows] * self.steps_per_rad
+        if noise:
+            moved = np.abs(true - self.last_true)
+            self.slip += np.sqrt(p.encoder_noise_steps2_per_step * moved) * self.rng["odometry"].standard_normal(
+                true.shape)
+        self.last_true = true
+        steps = np.floor(true + self.slip).astype(np.int64)
+        inboxes = self.world.inboxes
+        rx = []
+        for robot_id in self.ids:
+            inbox = inboxes[robot_id]
+            rx.append(tuple(inbox))
+            inbox.clear()
+        return PopulationObservation(t_s, tick, proximity, floor, steps, tuple(rx))
+
+    # --- the tick -----------------------------------------------------------------------
+    def _control(self, phase_s: float) -> Iterator[simpy.Event]:
+        env, world = self.world.env, self.world
+        yield env.timeout(phase_s)
+        tick = 0
+        clock = time.perf_counter
+        while True:
+            start = clock()
+            obs = self.observe(env.now, tick)
+            sensed = clock()
+            action = self.agent.step(obs)
+            drives = world.drives
+            alive = drives.enabled[self.drive_rows]  # a dead robot's drive is disabled for good
+            wheels = np.where(alive[:, None], action.wheels, 0.0)
+            limit = drives.max_wheel_speed_rad_s[self.drive_rows, None]
+            drives.wheels_rad_s[self.drive_rows] = np.minimum(np.maximum(wheels, -limit), limit)
+            for row, frame in action.tx:
+                if not alive[row]:
+                    continue
+                if world.radio is None:
+                    world.unsent_frames += 1
+                else:
+                    world.radio.send(int(self.ids[row]), frame.payload, frame.destination)
+            done = clock()
+            self.timing_s["sensors"] += sensed - start
+            self.timing_s["agents"] += done - sensed
+            tick += 1
+            self.ticks = tick
+            yield env.timeout(phase_s + tick * self.period_s - env.now)
+

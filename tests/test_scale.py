@@ -1,0 +1,121 @@
+"""The vectorized paths against the reference paths on small N: ray casts, sensing, drives, whole runs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.api import Action
+from agents.random_walk import RandomWalkPopulation
+from runs.cli import main
+from runs.scenarios.scale import SCALE, ScaleParams
+from runs.spec import RecordSpec, RunSpec
+from testbed.arena import Arena
+from testbed.placement import random_poses
+from testbed.platforms import EPUCK
+from testbed.world import World
+
+
+def crowded_world(n=40, seed=5, noise=False):
+    """A small table with an interior wall, packed: most rays hit a robot or a wall."""
+    arena = Arena(area_m=(0.8, 0.5), walls=(((0.4, 0.05), (0.4, 0.3)),))
+    world = World(arena, seed, sensor_noise=noise)
+    rng = np.random.default_rng(seed)
+    poses = [p for p in random_poses(60, (0, 0, 0.8, 0.5), EPUCK.radius_m, rng, clearance_m=0.004)
+             if abs(p[0] - 0.4) > EPUCK.radius_m + 0.006 or p[1] > 0.3 + EPUCK.radius_m + 0.006][:n]
+    robots = [world.add_robot(EPUCK, p) for p in poses]
+    return world, robots
+
+
+def test_batched_ray_casts_equal_pymunk_queries():
+    world, robots = crowded_world()
+    population = world.add_population("epuck", robots, RandomWalkPopulation(), {"beacon_period_s": math.inf})
+    batched = population.proximity_distances_m()
+    reference = np.array([r.proximity.distances_m(world.space, r.body, r.query_filter) for r in robots])
+    assert np.array_equal(np.isfinite(batched), np.isfinite(reference))
+    hits = np.isfinite(reference)
+    assert hits.sum() > 40  # the test sees many robots and walls, not only empty rays
+    np.testing.assert_allclose(batched[hits], reference[hits], rtol=0, atol=1e-9)
+
+
+def test_population_observations_equal_per_robot_observations():
+    world, robots = crowded_world()
+    population = world.add_population("epuck", robots, RandomWalkPopulation(), {"beacon_period_s": math.inf})
+    for i, r in enumerate(robots):
+        r.act(Action(wheels=(1.0 + i % 3, 2.0)))
+    world.run(0.5)
+    obs = population.observe(world.env.now, 0)
+    for row, robot in enumerate(robots):
+        ref = robot.observe(world.env.now, 0)
+        np.testing.assert_allclose(obs.proximity[row], ref.proximity, rtol=1e-9, atol=1e-9)
+        assert tuple(obs.floor[row]) == pytest.approx(ref.floor)
+        assert tuple(int(v) for v in obs.wheel_steps[row]) == ref.wheel_steps
+
+
+def per_robot_reference_step(world: World) -> None:
+    """The physics step as it was before the batch table: attribute access per robot."""
+    dt = world.physics_dt_s
+    for robot in world.robots:
+        left, right = robot.drive.wheels_rad_s if robot.drive.enabled else (0.0, 0.0)
+        spec = robot.platform.spec
+        speed = spec.wheel_radius_m * (left + right) / 2
+        angle = robot.body.angle
+        robot.drive.control.velocity = (speed * math.cos(angle), speed * math.sin(angle))
+        robot.drive.control.angular_velocity = spec.wheel_radius_m * (right - left) / spec.axle_m
+    world.space.step(dt)
+
+
+@pytest.mark.parametrize("batch_from", [0, 10**9], ids=["batched", "robot-by-robot"])
+def test_physics_step_equals_the_reference_step_bit_for_bit(monkeypatch, batch_from):
+    monkeypatch.setattr("testbed.world.BATCH_MIN_ROBOTS", batch_from)
+    worlds = [crowded_world(n=30, seed=2)[0] for _ in range(2)]
+    for world in worlds:
+        for i, r in enumerate(world.robots):
+            r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))  # pushing, turning, colliding
+        world.robots[3].stop()
+    batched, reference = worlds
+    batched.run(2.0)
+    for _ in range(batched.physics_steps):
+        per_robot_reference_step(reference)
+    assert batched.physics_steps >= 199
+    for a, b in zip(batched.robots, reference.robots, strict=True):
+        assert (a.body.position.x, a.body.position.y, a.body.angle) == (b.body.position.x, b.body.position.y,
+                                                                        b.body.angle)
+    assert sum(r.counters.robot_collisions for r in batched.robots) > 0
+
+
+def scale_run(interface, **params):
+    p = ScaleParams(robots=24, interface=interface, sensor_noise=False, tumble_rate_hz=0.0, density_per_m2=14.0,
+                    **params)
+    return SCALE.run(RunSpec("0000", 0, "scale", 0, 11, 30.0, p, RecordSpec(trajectories=True)))
+
+
+def test_population_run_equals_per_robot_run():
+    population, per_robot = scale_run("population"), scale_run("per_robot")
+    assert population.trajectories == per_robot.trajectories
+    assert population.robots == per_robot.robots
+    m = population.metrics
+    assert m["frames_received"] > 0 and m["mean_distance_m"] > 0.5
+    # with tumbles off, turning on the spot is IR avoidance: the runs exercised it
+    samples = np.array(population.trajectories).reshape(-1, 24, 5)
+    moved = np.hypot(*np.diff(samples[:, :, 2:4], axis=0).transpose(2, 0, 1))
+    turned = np.abs(np.diff(np.unwrap(samples[:, :, 4], axis=0), axis=0))
+    assert ((moved < 1e-4) & (turned > 0.05)).sum() > 10
+
+
+def test_population_noise_and_tumbles_are_seeded():
+    p = ScaleParams(robots=12, radio=None)
+    run = RunSpec("0000", 0, "scale", 0, 4, 10.0, p, RecordSpec(trajectories=True))
+    first, again = SCALE.run(run), SCALE.run(run)
+    other = SCALE.run(RunSpec("0000", 0, "scale", 0, 5, 10.0, p, RecordSpec(trajectories=True)))
+    assert first.trajectories == again.trajectories and first.trajectories != other.trajectories
+
+
+def test_scale_experiment_runs_from_the_cli(tmp_path):
+    out = tmp_path / "scale"
+    assert main(["run", "runs/experiments/scale.toml", "--out", str(out), "--runs", "2", "--quiet",
+                 "--set", "duration_s=3"]) == 0
+    import pandas as pd
+    runs = pd.read_csv(out / "runs.csv")
+    assert list(runs.robots) == [10, 100] and set(runs.status) == {"ok"}
+    assert len(pd.read_csv(out / "robots.csv")) == 110
