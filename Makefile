@@ -29,6 +29,8 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/tracker.py
 	$(BIN)/python bench/lamp.py
 	$(BIN)/python bench/live.py
+	$(BIN)/python bench/sweep.py
+	$(BIN)/python bench/scale.py
 
 lint: $(VENV)/.installed
 	$(BIN)/ruff check .
