@@ -13,6 +13,8 @@ CONTROLLERS: dict[str, str] = {
     "beacon": "agents.beacon:BeaconAgent",
     "lamp": "agents.lamp:LampAgent",
     "random_walk": "agents.random_walk:RandomWalkAgent",
+    "circle": "agents.circle:CircleAgent",
+    "follower": "agents.follower:FollowerAgent",
 }
 
 

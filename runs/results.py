@@ -43,6 +43,11 @@ def atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    """A per-run artefact (an image, a labels file), atomically."""
+    atomic_write(path, data)
+
+
 def format_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"

@@ -23,7 +23,16 @@ from typing import Any, Protocol
 import tomli_w
 from tqdm import tqdm
 
-from runs.results import dict_rows, flatten, manifest, write_csv, write_csv_gz, write_json, write_toml
+from runs.results import (
+    dict_rows,
+    flatten,
+    manifest,
+    write_bytes,
+    write_csv,
+    write_csv_gz,
+    write_json,
+    write_toml,
+)
 from runs.scenarios import RunResult, get_scenario
 from runs.spec import ExperimentSpec, RunSpec, SpecError, expand
 from testbed.recording import TRAJECTORY_COLUMNS
@@ -78,6 +87,8 @@ def save_run(out: Path, run: RunSpec, result: RunResult) -> None:
         write_csv_gz(out / "trajectories" / f"{run.run_id}.csv.gz", TRAJECTORY_COLUMNS, result.trajectories)
     if result.messages is not None:
         write_csv_gz(out / "messages" / f"{run.run_id}.csv.gz", result.message_columns, result.messages)
+    for relative, data in sorted(result.files.items()):
+        write_bytes(out / relative, data)
     if "traceback" in result.extra:
         (out / "logs").mkdir(exist_ok=True)
         (out / "logs" / f"{run.run_id}.log").write_text(result.extra["traceback"])

@@ -206,4 +206,27 @@ PIONEER = Platform(
     encoder_noise_steps2_per_step=0.5,
 )
 
-PLATFORMS: dict[str, Platform] = {p.spec.name: p for p in (EPUCK, KHEPERA_IV, THYMIO_II, GRITSBOT, PIONEER)}
+# --- Osoyoo Pi Robot Car (seed 001) ------------------------------------------------------
+# Seed 001 Sec. III-A: a differential-drive car about 25 cm long and wide, 20-35 cm/s, maximum
+# acceleration 90 cm/s^2, a Raspberry Pi 4B running a 10 Hz perception and control loop, and a
+# CSI camera (the camera is testbed.onboard_camera). Modelled as a 0.25 m disc. The drive has no
+# motor dynamics, so the traction coefficient is set to give mu * g = 0.9 m/s^2, the paper's
+# acceleration limit. The kit's HC-SR04 ultrasonic sensor (2 cm to 4 m, datasheet) faces front.
+# Wheel radius, axle, mass and the sonar noise are approximate.
+OSOYOO = Platform(
+    spec=PlatformSpec(
+        name="osoyoo", diameter_m=0.25, wheel_radius_m=0.033, axle_m=0.15,
+        steps_per_revolution=360, max_wheel_speed_rad_s=0.35 / 0.033, control_period_s=0.1,
+        proximity_angles_rad=(0.0,), proximity_range_m=4.0, proximity_near=0.3,
+        proximity_unit="ultrasonic range in metres", proximity_rises_near=False,
+        floor_sensor_count=0, floor_line_threshold=0.0,
+    ),
+    mass_kg=1.2, traction_coefficient=0.9 / G_M_S2,
+    proximity_positions_m=((0.125, 0.0),),
+    proximity_table=((0.0, 0.0, 0.01), (4.0, 4.0, 0.01)),
+    floor_positions_m=(), floor_white=1.0, floor_black=0.0, floor_relative_noise=0.0,
+    encoder_noise_steps2_per_step=0.3,
+)
+
+PLATFORMS: dict[str, Platform] = {p.spec.name: p for p in (EPUCK, KHEPERA_IV, THYMIO_II, GRITSBOT, PIONEER,
+                                                           OSOYOO)}

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -62,6 +63,8 @@ class World:
         self._odometer_m = np.zeros(8)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
+        self.cameras: dict[int, Callable[[float], Any]] = {}
+        """Robot id -> a function of time giving that robot's camera image for ``Observation.camera``."""
         self.radio: Radio | None = None
         self.unsent_frames = 0
         self.physics_steps = 0
@@ -218,7 +221,10 @@ class World:
             start = time.perf_counter()
             inbox = self.inboxes[robot.id]
             rx, inbox[:] = tuple(inbox), []
-            action: Action = agent.step(robot.observe(self.env.now, tick, rx))
+            obs = robot.observe(self.env.now, tick, rx)
+            if robot.id in self.cameras:
+                obs = replace(obs, camera=self.cameras[robot.id](self.env.now))
+            action: Action = agent.step(obs)
             robot.act(action)
             for frame in action.tx:
                 if self.radio is None:

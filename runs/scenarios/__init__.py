@@ -12,6 +12,8 @@ SCENARIOS: dict[str, str] = {
     "range_test": "runs.scenarios.range_test:RANGE_TEST",
     "lamp": "runs.scenarios.lamp:LAMP",
     "scale": "runs.scenarios.scale:SCALE",
+    "autopercep": "runs.scenarios.autopercep:AUTOPERCEP",
+    "leader_follower": "runs.scenarios.leader_follower:LEADER_FOLLOWER",
 }
 
 

@@ -33,6 +33,9 @@ class RunResult:
     message_columns: tuple[str, ...] = ()
     sim_time_s: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    files: dict[str, bytes] = field(default_factory=dict)
+    """Per-run artefacts (e.g. a dataset's images and labels) by path relative to the results folder; written
+    by the client like the trajectories, so they come back from cluster workers too."""
 
 
 class Scenario(Protocol):

@@ -1,0 +1,51 @@
+"""Follow the nearest robot seen by the onboard camera: seed 001's leader-follower controller.
+
+Seed 001 Sec. III-D: a proportional controller ``v_x = K_p x, v_y = K_p y``
+on the relative position error. Here the error is the nearest detected
+robot's position (``agents.camera_detector``, from the image alone) minus
+the desired place ``follow_distance_m`` straight ahead; the holonomic
+velocity is turned into the unicycle's forward speed and turn rate through
+a point ``lookahead_m`` ahead of the axle (v = v_x, omega = v_y /
+lookahead), clipped to the platform's speed. ``K_p = 73`` in the paper,
+without units; read as cm/s per m of error it is 0.73 1/s, the default here.
+With no robot in view the follower stops and turns towards where it last
+saw one.
+"""
+
+from __future__ import annotations
+
+from agents.api import Action, AgentInfo, Observation
+from agents.camera_detector import CameraModel, detect
+
+
+class FollowerAgent:
+    def reset(self, info: AgentInfo) -> None:
+        self.spec, p = info.platform, info.params
+        self.kp = float(p.get("kp", 0.73))
+        self.distance = float(p.get("follow_distance_m", 0.6))
+        self.lookahead = float(p.get("lookahead_m", 0.2))
+        fields = CameraModel.__dataclass_fields__
+        self.camera = CameraModel(**{k: v for k, v in p.get("camera", {}).items() if k in fields})
+        self.last_side = 1.0
+        self.detections: list[tuple[float, float, float] | None] = []
+        """(t, x, y) of the robot followed at each tick, None when nothing was seen: for evaluation."""
+
+    def step(self, obs: Observation) -> Action:
+        seen = detect(obs.camera, self.camera) if obs.camera is not None else []
+        spec = self.spec
+        r, axle = spec.wheel_radius_m, spec.axle_m
+        if not seen:
+            self.detections.append(None)
+            omega = 0.5 * self.last_side
+            return Action(wheels=(-omega * axle / 2 / r, omega * axle / 2 / r))
+        x, y = seen[0]
+        self.detections.append((obs.t_s, x, y))
+        self.last_side = 1.0 if y >= 0 else -1.0
+        vmax = spec.max_speed_m_s
+        v = max(-vmax, min(vmax, self.kp * (x - self.distance)))
+        omega = self.kp * y / self.lookahead
+        limit = 2 * vmax / axle
+        omega = max(-limit, min(limit, omega))
+        left, right = (v - omega * axle / 2) / r, (v + omega * axle / 2) / r
+        scale = max(1.0, max(abs(left), abs(right)) / spec.max_wheel_speed_rad_s)  # keep the turn, slow down
+        return Action(wheels=(left / scale, right / scale))
