@@ -89,6 +89,9 @@ class Observation:
     """Cumulative encoder counts, left and right."""
     rx: tuple[RxFrame, ...] = ()
     camera: Any = None
+    """An onboard camera's image (H, W, 3) BGR uint8, on robots that carry one."""
+    neighbours: tuple[tuple[int, float, float], ...] = ()
+    """(id, range_m, bearing_rad) of each robot a range-and-bearing sensor sees, on robots that carry one."""
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,8 @@ def encode_observation(robot: int, obs: Observation) -> bytes:
     return _dumps({"v": VERSION, "robot": robot, "tick": obs.tick, "t_s": obs.t_s,
                    "proximity": list(obs.proximity), "floor": list(obs.floor), "wheel_steps": list(obs.wheel_steps),
                    "rx": [{"payload": f.payload.hex(), "source": f.source, "rssi_dbm": f.rssi_dbm, "t_s": f.t_s}
-                          for f in obs.rx]})
+                          for f in obs.rx],
+                   "neighbours": [[n, r, b] for n, r, b in obs.neighbours]})
 
 
 def decode_observation(data: bytes) -> tuple[int, Observation]:
@@ -88,9 +89,14 @@ def decode_observation(data: bytes) -> tuple[int, Observation]:
                               float(_floats({"x": [f.get("rssi_dbm")]}, "x")[0]),
                               float(_floats({"x": [f.get("t_s")]}, "x")[0])))
     t = _floats({"t_s": [obj.get("t_s")]}, "t_s")[0]
+    neighbours = obj.get("neighbours", [])
+    if not isinstance(neighbours, list) or not all(
+            isinstance(n, list) and len(n) == 3 and isinstance(n[0], int) for n in neighbours):
+        raise WireError("neighbours: expected [id, range_m, bearing_rad] triples")
+    seen = tuple((n[0], *_floats({"n": n[1:]}, "neighbours")) for n in neighbours)
     return _int(obj, "robot"), Observation(t_s=t, tick=_int(obj, "tick"), proximity=_floats(obj, "proximity"),
                                            floor=_floats(obj, "floor"), wheel_steps=(steps[0], steps[1]),
-                                           rx=tuple(frames))
+                                           rx=tuple(frames), neighbours=seen)
 
 
 def encode_action(robot: int, tick: int, action: Action) -> bytes:

@@ -11,6 +11,9 @@ Simplifications, next to the models they concern:
   between robots' emitters.
 - Floor: a point sample of the floor's reflectance under each sensor, mapped
   linearly between the platform's black and white readings, relative noise.
+- Range and bearing: every robot whose centre is within the sensor radius,
+  with its id (as the e-puck's range-and-bearing board reports), Gaussian
+  noise on range and bearing; no occlusion, no message loss.
 - Encoders: the count follows the commanded wheel rotation (stepper motors
   count steps, slipping or not), plus slip noise whose variance grows with
   the distance rolled.
@@ -88,3 +91,22 @@ class WheelEncoders:
         self.last_true = true
         left, right = np.floor(true + self.slip)
         return int(left), int(right)
+
+
+class RangeBearingSensor:
+    def __init__(self, radius_m: float, rng: np.random.Generator, range_sigma_m: float = 0.0,
+                 bearing_sigma_rad: float = 0.0) -> None:
+        self.radius_m, self.rng = radius_m, rng
+        self.range_sigma_m, self.bearing_sigma_rad = range_sigma_m, bearing_sigma_rad
+
+    def read(self, poses: np.ndarray, robot_id: int) -> tuple[tuple[int, float, float], ...]:
+        """(id, range_m, bearing_rad) of every other robot within the radius, from (N, 3) poses."""
+        x, y, heading = poses[robot_id]
+        dx, dy = poses[:, 0] - x, poses[:, 1] - y
+        distance = np.hypot(dx, dy)
+        seen = np.flatnonzero((distance <= self.radius_m) & (np.arange(len(poses)) != robot_id))
+        bearing = np.arctan2(dy[seen], dx[seen]) - heading
+        r = distance[seen] + self.range_sigma_m * self.rng.standard_normal(len(seen))
+        b = bearing + self.bearing_sigma_rad * self.rng.standard_normal(len(seen))
+        return tuple((int(i), float(ri), float(math.remainder(bi, math.tau))) for i, ri, bi in zip(seen, r, b,
+                                                                                                  strict=True))

@@ -63,8 +63,8 @@ class World:
         self._odometer_m = np.zeros(8)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
-        self.cameras: dict[int, Callable[[float], Any]] = {}
-        """Robot id -> a function of time giving that robot's camera image for ``Observation.camera``."""
+        self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
+        """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
         self.unsent_frames = 0
         self.physics_steps = 0
@@ -107,6 +107,10 @@ class World:
     def _receive(self, node: int, payload: bytes, source: int, rssi_dbm: float, t_s: float) -> None:
         if node in self.inboxes and self.robots[node].alive:
             self.deliver(node, RxFrame(payload, source, rssi_dbm, t_s))
+
+    def add_sensor(self, robot: Robot, field: str, read: Callable[[float], Any]) -> None:
+        """Fill ``Observation.<field>`` of ``robot`` with ``read(t_s)`` at every control tick."""
+        self.extra_sensors.setdefault(robot.id, {})[field] = read
 
     def add_population(self, name: str, robots: list[Robot], agent: Any, params: dict[str, Any] | None = None,
                        period_s: float | None = None, phase_s: float = 0.0) -> Any:
@@ -222,8 +226,8 @@ class World:
             inbox = self.inboxes[robot.id]
             rx, inbox[:] = tuple(inbox), []
             obs = robot.observe(self.env.now, tick, rx)
-            if robot.id in self.cameras:
-                obs = replace(obs, camera=self.cameras[robot.id](self.env.now))
+            if robot.id in self.extra_sensors:
+                obs = replace(obs, **{k: read(self.env.now) for k, read in self.extra_sensors[robot.id].items()})
             action: Action = agent.step(obs)
             robot.act(action)
             for frame in action.tx:

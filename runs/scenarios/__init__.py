@@ -13,6 +13,8 @@ SCENARIOS: dict[str, str] = {
     "lamp": "runs.scenarios.lamp:LAMP",
     "scale": "runs.scenarios.scale:SCALE",
     "autopercep": "runs.scenarios.autopercep:AUTOPERCEP",
+    "chain": "runs.scenarios.chain:CHAIN",
+    "caging": "runs.scenarios.caging:CAGING",
     "leader_follower": "runs.scenarios.leader_follower:LEADER_FOLLOWER",
 }
 

@@ -85,7 +85,7 @@ class LeaderFollowerScenario:
             world.add_agent(robot, agent, {"kp": p.kp, "follow_distance_m": p.follow_distance_m,
                                            "lookahead_m": p.lookahead_m, "camera": camera_params})
             followers.append(agent)
-            world.cameras[robot.id] = self._camera(world, robot.id, cam, walls, truth[robot.id])
+            world.add_sensor(robot, "camera", self._camera(world, robot.id, cam, walls, truth[robot.id]))
         recorder = TrajectoryRecorder(world, 10.0)
         world.run(run.duration_s)
         return self._metrics(run, p, world, recorder, followers, truth)
