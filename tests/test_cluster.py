@@ -5,18 +5,12 @@ import signal
 import threading
 import time
 
+import distributed
 import pytest
 
-from runs.cli import main
-from tests.test_cli import AVOID_SHORT, digest, write_spec
-
-distributed = pytest.importorskip("distributed")
+from tests.test_cli import AVOID_SHORT, digest, run_cli, write_spec
 
 SWEEP = AVOID_SHORT.replace("replicates = 3", "replicates = 6").replace("duration_s = 15.0", "duration_s = 40.0")
-
-
-def run_cli(*args):
-    return main(["run", *map(str, args), "--quiet"])
 
 
 @pytest.fixture(scope="module")
