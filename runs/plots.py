@@ -55,7 +55,42 @@ def plot_lamp(results: Path, out: Path) -> None:
     plt.close(fig)
 
 
-PLOTS = {"lamp": plot_lamp}
+def plot_chain(results: Path, out: Path) -> None:
+    """Seed 000's estimation error per robot against time, one panel per estimate run."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = pd.read_csv(results / "runs.csv")
+    runs = runs[runs["mode"] == "estimate"] if "mode" in runs else runs.iloc[0:0]
+    if runs.empty:
+        raise SpecError("DIR", f"{results} has no estimate runs to plot (chain_estimate.toml makes them)")
+    varied = [c for c in ("path", "robots", "comm_every_steps", "sensor_sigma_m", "heading_noise_rad")
+              if c in runs and runs[c].nunique() > 1]
+    cols = min(4, len(runs))
+    rows = -(-len(runs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False, sharey=True)
+    for ax, (_, run) in zip(axes.flat, runs.iterrows(), strict=False):
+        errors = pd.read_csv(results / "estimates" / f"{int(run.run_id):04d}.csv")
+        for k, group in errors.groupby("chain_index"):
+            name = "Head" if k == run.robots else f"Follower {k - 1}"
+            ax.plot(group.step, group.error_m, lw=0.8, label=name)
+        ax.axhline(run.accuracy_m, color="k", ls="--", lw=0.8)
+        ax.set_title("\n".join(", ".join(f"{c}={run[c]}" for c in varied[i:i + 2]) for i in range(0, len(varied), 2))
+                     or f"run {int(run.run_id):04d}", fontsize=7)
+        ax.set_xlabel("step")
+    for ax in axes.flat[len(runs):]:
+        ax.axis("off")
+    axes[0, 0].set_ylabel("error (m)")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{results.name}: the Tail's estimation error (dashed: accuracy threshold)")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+PLOTS = {"lamp": plot_lamp, "chain": plot_chain}
 
 
 def plot(results: Path, out: Path) -> None:

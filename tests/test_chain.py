@@ -99,6 +99,8 @@ def test_chain_estimate_and_caging_run_from_the_cli(tmp_path):
     assert set(errors.chain_index) == {3, 4, 5} and (errors.error_m >= 0).all()
     robots = pd.read_csv(out / "robots.csv")
     assert list(robots.first_step) == [1, 2, 3]  # one more step of delay per robot further ahead
+    assert main(["plot", str(out), "--out", str(tmp_path / "errors.png")]) == 0
+    assert (tmp_path / "errors.png").stat().st_size > 10_000
     cage = tmp_path / "cg"
     assert main(["run", "runs/experiments/caging.toml", "--out", str(cage), "--runs", "1", "--set", "duration_s=5",
                  "--set", "params.chain.epochs=2", "--set", "params.chain.training_steps=40", "--quiet",
