@@ -203,8 +203,10 @@ class World:
     def _drive_each(self, dt: float) -> None:
         """The same step robot by robot: faster for a few robots (no batch buffers), bit-identical (tested)."""
         drives = self.drives
-        wheels = np.where(drives.enabled[:, None], drives.wheels_rad_s, 0.0).tolist()
-        for robot, (left, right) in zip(self.robots, wheels, strict=True):
+        enabled = drives.enabled.tolist()
+        for robot, (left, right), on in zip(self.robots, drives.wheels_rad_s.tolist(), enabled, strict=True):
+            if not on:
+                left = right = 0.0
             spec = robot.platform.spec
             speed = spec.wheel_radius_m * (left + right) / 2
             angle = robot.body.angle
@@ -213,10 +215,8 @@ class World:
         drives.turn(dt)
         self.space.step(dt)
         self.physics_steps += 1
-        odometer = self.odometer_m
-        for i, robot in enumerate(self.robots):
-            v = robot.body.velocity
-            odometer[i] += math.hypot(v.x, v.y) * dt
+        speeds = [math.hypot(*robot.body.velocity) * dt for robot in self.robots]
+        self.odometer_m[:] += speeds
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(phase_s)
