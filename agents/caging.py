@@ -28,6 +28,7 @@ import numpy as np
 
 from agents.api import Action, AgentInfo, Observation
 from agents.chain import ChainAgent, attraction, wheels_for
+from agents.chain_estimator import relative
 from agents.chain_tail import ChainTailAgent
 
 OBJECT_ID = -1
@@ -146,11 +147,8 @@ class CagingTailAgent(ChainTailAgent, _Ring):
             self.state = "ring"
             self.events.append(("tail_met_head", obs.tick))
         if self.state == "approach":
-            x, y, h = self.pose
-            dx, dy = self.centre_estimate[0] - x, self.centre_estimate[1] - y
-            c, s = math.cos(h), math.sin(h)
-            u = circling(np.array([c * dx + s * dy, -s * dx + c * dy]), p["cage_radius_m"], p["head_v_m_s"],
-                         p["k_radial"], clockwise=True)
+            centre = np.array(relative(self.pose, tuple(self.centre_estimate)))
+            u = circling(centre, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=True)
         elif self.state == "circle" and obj is not None:
             u = circling(obj, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=True)
         elif self.state == "ring":

@@ -15,7 +15,7 @@ import struct
 
 from agents.api import Action, AgentInfo, Observation
 from agents.chain import ChainAgent
-from agents.chain_estimator import ChainNets, TailEstimator
+from agents.chain_estimator import ChainNets, TailEstimator, relative
 from agents.mlp import MLP
 
 POSES_HEADER = struct.Struct("<HB")  # step, robots
@@ -75,11 +75,7 @@ class ChainTailAgent(ChainAgent):
             if max(ids) >= len(poses):
                 continue
             tail_true = poses[ids[0]]
-            rel = {}
-            for k, robot_id in enumerate(ids, start=1):
-                x, y, h = poses[robot_id]
-                dx, dy = x - tail_true[0], y - tail_true[1]
-                c, s = math.cos(tail_true[2]), math.sin(tail_true[2])
-                rel[k] = (c * dx + s * dy, -s * dx + c * dy, h - tail_true[2])
+            rel = {k: (*relative(tail_true, poses[robot_id][:2]), poses[robot_id][2] - tail_true[2])
+                   for k, robot_id in enumerate(ids, start=1)}
             self.estimator.receive(step, self.odometry[step], rel)
         return super().step(obs)

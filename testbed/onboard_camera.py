@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tracker.labels import to_robot_frame
+
 FLOOR_BGR = (150, 150, 150)
 WALL_BGR = (225, 225, 225)
 SKY_BGR = (240, 240, 240)
@@ -95,7 +97,7 @@ def render(camera: OnboardCamera, pose: np.ndarray, others: np.ndarray, radius_m
         wall_base = np.where(np.isfinite(depth), cy + f * camera.height_m / depth, cy)
     layer = (rows >= wall_top[None]).astype(np.uint8) + (rows >= wall_base[None])  # 0 sky, 1 wall, 2 floor
     image = np.array([SKY_BGR, WALL_BGR, FLOOR_BGR], np.uint8)[layer]
-    rel = relative_to_camera(cam, others)
+    rel = to_robot_frame(np.array(cam), others)
     order = np.argsort(-np.hypot(rel[:, 0], rel[:, 1]))
     for X, Y in rel[order]:
         quad = _silhouette(X, Y, radius_m, robot_height_m, camera)
@@ -108,14 +110,6 @@ def render(camera: OnboardCamera, pose: np.ndarray, others: np.ndarray, radius_m
         noisy += image
         image = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
     return image
-
-
-def relative_to_camera(cam: tuple[float, float, float], points: np.ndarray) -> np.ndarray:
-    """(N, 2) positions in the camera frame (X forward, Y left)."""
-    points = np.asarray(points, float).reshape(-1, 3)
-    dx, dy = points[:, 0] - cam[0], points[:, 1] - cam[1]
-    c, s = math.cos(cam[2]), math.sin(cam[2])
-    return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
 
 
 def _silhouette(X: float, Y: float, r: float, height: float, camera: OnboardCamera) -> np.ndarray | None:

@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import Field
 
 from agents.caging import CagingFollowerAgent, CagingHeadAgent, CagingTailAgent
+from agents.chain_estimator import absolute, relative
 from runs.scenarios.base import RunResult
 from runs.scenarios.chain import Chain, ChainParams, head_schedule, period_of, scale_of, trained_nets
 from runs.spec import RunSpec, SpecError, Strict
@@ -90,12 +91,8 @@ class CagingScenario:
         centre_error = float("nan")
         if tail_agent.centre_estimate is not None:
             step = events["tail_inferred_caging"]
-            x, y, h = tail_agent.odometry[step]
-            tx, ty, th = truth[step, 0]
-            ex, ey = tail_agent.centre_estimate[0] - x, tail_agent.centre_estimate[1] - y  # odometric frame
-            c, sn = math.cos(h), math.sin(h)
-            lx, ly = c * ex + sn * ey, -sn * ex + c * ey  # in the Tail's frame then
-            wx, wy = tx + math.cos(th) * lx - math.sin(th) * ly, ty + math.sin(th) * lx + math.cos(th) * ly
+            in_tail_frame = relative(tail_agent.odometry[step], tuple(tail_agent.centre_estimate))
+            wx, wy = absolute(tuple(truth[step, 0]), in_tail_frame)  # where the Tail believes it is, in the world
             centre_error = math.hypot(wx - centre[0], wy - centre[1])
         period = period_of(q)
         metrics = {"sim_time_s": steps * period, "caged": caged, "max_gap_deg": float(gaps.max()),

@@ -38,7 +38,7 @@ import numpy as np
 from pydantic import Field
 
 from agents.chain import ChainAgent
-from agents.chain_estimator import ChainNets, features
+from agents.chain_estimator import ChainNets, features, relative
 from agents.chain_tail import ChainTailAgent, pack_poses
 from agents.mlp import train
 from radio.basestation import Basestation
@@ -184,11 +184,9 @@ def training_rows(truth: np.ndarray, rng: np.random.Generator, replicas: int, si
         for t in range(len(noisy) - 1):
             tail, follower, head = (tuple(noisy[t, k]) for k in range(3))
             f = features(tail, follower, tuple(noisy[t + 1, 1, :2]))
-            dx, dy = head[0] - tail[0], head[1] - tail[1]
-            c, s = math.cos(tail[2]), math.sin(tail[2])
             # the follower's heading change over the step (ANN_theta's target; its heading at t+1 in the
             # tail's frame at t, the paper's target, is f[2] plus this)
-            target = [c * dx + s * dy, -s * dx + c * dy, math.remainder(noisy[t + 1, 1, 2] - follower[2], math.tau)]
+            target = [*relative(tail, head[:2]), math.remainder(noisy[t + 1, 1, 2] - follower[2], math.tau)]
             rows.append([replica, t, *noisy[t].reshape(-1).tolist(), *f, *target])
     return rows
 
@@ -274,10 +272,7 @@ class ChainScenario:
                 est = tail.estimator.estimate(k, t, tail.odometry[t]) if t < len(tail.odometry) else None
                 if est is None:
                     continue
-                tx, ty, th = truth[t, 0]
-                dx, dy = truth[t, k - 1, 0] - tx, truth[t, k - 1, 1] - ty
-                c, s = math.cos(th), math.sin(th)
-                true_rel = (c * dx + s * dy, -s * dx + c * dy)
+                true_rel = relative(tuple(truth[t, 0]), tuple(truth[t, k - 1, :2]))
                 e = math.hypot(est[0] - true_rel[0], est[1] - true_rel[1])
                 errors.append(e)
                 rows.append((t, k, round(est[0], 6), round(est[1], 6), round(true_rel[0], 6), round(true_rel[1], 6),
