@@ -79,6 +79,8 @@ def prepare(spec: ExperimentSpec, out: Path, command: list[str]) -> list[RunSpec
     else:
         write_toml(existing, resolved)
     write_json(out / "manifest.json", manifest(spec.seed, command))
+    for stale in out.rglob(".*.tmp"):  # an atomic write cut short by a kill: the file it was for was never made
+        stale.unlink()
     return runs
 
 

@@ -75,3 +75,28 @@ def test_an_unreachable_scheduler_is_a_one_line_error_and_writes_nothing(tmp_pat
     assert not (tmp_path / "o").exists()
     assert run_cli(spec, "--out", tmp_path / "o", "--dask-local", "2", "--jobs", "2") == 2
     assert "--jobs" in capsys.readouterr().err
+
+
+def test_an_interrupted_cluster_client_resumes_to_the_same_bytes(sweep_reference, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    spec, reference = sweep_reference
+    out = tmp_path / "dask"
+    proc = subprocess.Popen([sys.executable, "-m", "runs.cli", "run", str(spec), "--out", str(out),
+                             "--dask-local", "2", "--quiet"], cwd=Path(__file__).parents[1])
+    try:
+        progress = out / ".progress"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if progress.exists() and any(progress.glob("*.json")):
+                break
+            time.sleep(0.02)
+        proc.kill()  # the client dies; its LocalCluster's workers go with it
+    finally:
+        proc.wait()
+    done = len(list((out / ".progress").glob("*.json")))
+    assert 0 < done < 6 and not (out / "runs.csv").exists()
+    assert run_cli(spec, "--out", out, "--dask-local", "2") == 0
+    assert digest(out) == digest(reference)
