@@ -69,10 +69,6 @@ class DaskRuns:
         if self.cluster is not None:
             self.cluster.close()
 
-    @property
-    def workers(self) -> int:
-        return len(self.client.scheduler_info(n_workers=-1)["workers"])
-
     def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]:
         """Results in completion order; the runner assembles the tables in run order."""
         from runs.runner import execute

@@ -77,12 +77,16 @@ class Arena:
         dy = np.maximum(np.maximum(-y, y - self.area_m[1]), 0.0)
         return np.hypot(dx, dy)
 
-    def build(self, space: pymunk.Space) -> dict[str, pymunk.Body]:
-        """Add the table edge, walls and obstacles to ``space``; return the movable bodies."""
+    def wall_segments(self) -> tuple[tuple[Point, Point], ...]:
+        """The table edge's four sides, then the interior walls: every static segment of the arena."""
         x0, y0, x1, y1 = self.table_bounds_m
         corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        return tuple((corners[i], corners[(i + 1) % 4]) for i in range(4)) + tuple(self.walls)
+
+    def build(self, space: pymunk.Space) -> dict[str, pymunk.Body]:
+        """Add the table edge, walls and obstacles to ``space``; return the movable bodies."""
         radius = self.wall_thickness_m / 2
-        segments = [(corners[i], corners[(i + 1) % 4]) for i in range(4)] + list(self.walls)
+        segments = self.wall_segments()
         static = space.static_body
         for a, b in segments:
             shape = pymunk.Segment(static, a, b, radius)

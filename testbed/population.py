@@ -50,21 +50,15 @@ class Population:
         self.slip = np.zeros((len(robots), 2))
         streams = world.streams
         self.rng = {k: streams.get(f"population/{name}/{k}") for k in ("proximity", "floor", "odometry")}
-        self.ticks = 0
+        segments = world.arena.wall_segments()
+        self.walls = (np.array([a for a, _ in segments], float), np.array([b for _, b in segments], float),
+                      world.arena.wall_thickness_m / 2)
         self.timing_s = {"sensors": 0.0, "agents": 0.0}
         agent.reset(PopulationInfo(tuple(int(i) for i in self.ids), spec, self.period_s, dict(params or {}),
                                    streams.get(f"population/{name}/agent")))
         world.env.process(self._control(phase_s))
 
     # --- sensing ------------------------------------------------------------------------
-    def _walls(self) -> tuple[np.ndarray, np.ndarray, float]:
-        arena = self.world.arena
-        x0, y0, x1, y1 = arena.table_bounds_m
-        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-        segments = [(corners[i], corners[(i + 1) % 4]) for i in range(4)] + list(arena.walls)
-        return (np.array([a for a, _ in segments], float), np.array([b for _, b in segments], float),
-                arena.wall_thickness_m / 2)
-
     def proximity_distances_m(self) -> np.ndarray:
         world = self.world
         bodies = world.bodies
@@ -74,7 +68,7 @@ class Population:
         if len(self.radii_m) != len(world.robots):  # robots were added since the last tick
             self.radii_m = np.array([r.platform.radius_m for r in world.robots])
         everyone = ray_distances_m(poses, self.radii_m, self.offsets_m, self.angles_rad,
-                                   self.platform.proximity_table[-1][0], self._walls())
+                                   self.platform.proximity_table[-1][0], self.walls)
         distances = everyone[self.ids]
         if world.arena.obstacles or world.arena.movables:  # rare: let pymunk find the other shapes
             for row, robot in enumerate(self.robots):
@@ -139,6 +133,5 @@ class Population:
             self.timing_s["sensors"] += sensed - start
             self.timing_s["agents"] += done - sensed
             tick += 1
-            self.ticks = tick
             yield env.timeout(phase_s + tick * self.period_s - env.now)
 

@@ -71,12 +71,6 @@ class AutoPercepParams(Strict):
     camera: OnboardCamera = OnboardCamera()
 
 
-def walls_of(arena: Arena) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
-    x0, y0, x1, y1 = arena.table_bounds_m
-    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-    return tuple((corners[i], corners[(i + 1) % 4]) for i in range(4)) + tuple(arena.walls)
-
-
 class MocapController:
     """Random headings, and steering away from what is near: on the latest MoCap poses."""
 
@@ -158,7 +152,7 @@ class AutoPercepScenario:
         world.every(1.0 / p.mocap_rate_hz, record)
         world.every(OSOYOO.spec.control_period_s, controller.tick, phase_s=0.005)
 
-        walls = walls_of(arena)
+        walls = arena.wall_segments()
         frames: list[tuple[int, int, float, bytes]] = []  # robot, frame number, timestamp, jpeg
         for robot in world.robots:
             self._camera(world, robot.id, p, walls, frames)

@@ -23,7 +23,7 @@ from pydantic import Field
 
 from agents.circle import CircleAgent
 from agents.follower import FollowerAgent
-from runs.scenarios.autopercep import ROBOT_HEIGHT_M, WALL_HEIGHT_M, walls_of
+from runs.scenarios.autopercep import ROBOT_HEIGHT_M, WALL_HEIGHT_M
 from runs.scenarios.base import RunResult
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -74,7 +74,7 @@ class LeaderFollowerScenario:
                                      a + math.pi / 2))
         world.add_agent(world.robots[0], CircleAgent(), {"speed_m_s": p.leader_speed_m_s,
                                                           "radius_m": p.circle_radius_m})
-        walls = walls_of(arena)
+        walls = arena.wall_segments()
         cam = p.camera
         camera_params = {"width_px": cam.width_px, "height_px": cam.height_px, "hfov_deg": cam.hfov_deg,
                          "camera_height_m": cam.height_m, "camera_offset_m": cam.offset_m,
