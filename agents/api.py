@@ -52,6 +52,15 @@ class PlatformSpec:
     def max_speed_m_s(self) -> float:
         return self.max_wheel_speed_rad_s * self.wheel_radius_m
 
+    def wheel_speeds(self, v_m_s: float, omega_rad_s: float) -> tuple[float, float]:
+        """Left and right wheel speeds (rad/s) for a forward speed and a turn rate (counter-clockwise).
+
+        If a wheel would exceed the limit both slow down together, so the path keeps its curvature."""
+        r, half_axle = self.wheel_radius_m, self.axle_m / 2
+        left, right = (v_m_s - omega_rad_s * half_axle) / r, (v_m_s + omega_rad_s * half_axle) / r
+        scale = max(1.0, abs(left) / self.max_wheel_speed_rad_s, abs(right) / self.max_wheel_speed_rad_s)
+        return left / scale, right / scale
+
     def is_near(self, reading: float) -> bool:
         """Whether a proximity reading means an obstacle is close."""
         if self.proximity_rises_near:

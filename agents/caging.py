@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from agents.api import Action, AgentInfo, Observation
-from agents.chain import ChainAgent, attraction, wheels_for
+from agents.chain import ChainAgent, attraction
 from agents.chain_estimator import relative
 from agents.chain_tail import ChainTailAgent
 
@@ -93,9 +93,7 @@ class CagingHeadAgent(ChainAgent, _Ring):
             u = circling(obj, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=False)
         else:
             u = self.ring_rule(obs, self.n - 1, 1)
-        s = self.spec
-        return Action(wheels=wheels_for(float(u[0]), float(u[1]), p["projection_m"], s.wheel_radius_m, s.axle_m,
-                                        s.max_wheel_speed_rad_s))
+        return self.track(u)
 
 
 class CagingFollowerAgent(ChainAgent):
@@ -106,9 +104,7 @@ class CagingFollowerAgent(ChainAgent):
             r = float(np.hypot(*obj))
             if r < self.p["cage_radius_m"]:
                 u = u - self.p["k_object"] * (self.p["cage_radius_m"] - r) * obj / max(r, 1e-9)
-        s = self.spec
-        return Action(wheels=wheels_for(float(u[0]), float(u[1]), self.p["projection_m"], s.wheel_radius_m,
-                                        s.axle_m, s.max_wheel_speed_rad_s))
+        return self.track(u)
 
 
 class CagingTailAgent(ChainTailAgent, _Ring):
@@ -155,6 +151,4 @@ class CagingTailAgent(ChainTailAgent, _Ring):
             u = self.ring_rule(obs, 2, self.n)
         else:
             return action
-        s = self.spec
-        return Action(wheels=wheels_for(float(u[0]), float(u[1]), p["projection_m"], s.wheel_radius_m, s.axle_m,
-                                        s.max_wheel_speed_rad_s))
+        return self.track(u)

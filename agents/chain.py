@@ -5,9 +5,10 @@ Sec. VIII). Each rule is a holonomic reference velocity in the robot's own
 frame, from the sensed positions of its chain neighbours (ids from the
 range-and-bearing sensor, ``Observation.neighbours``):
 
-- Head: ``p' = T_h - p`` towards a target (``head_mode = "target"``), or,
-  as in the paper's data collection, a linear and angular velocity from a
-  predetermined schedule (``head_mode = "velocity"``);
+- Head: as in the paper's data collection, a linear and angular velocity
+  from a predetermined schedule (the paper's ``p' = T_h - p`` towards a
+  target is not built; the caging Head, ``agents.caging``, drives straight
+  until it senses the object);
 - Follower: ``p'_i = k_f ((|p_i - p_{i-1}| - d)(p_{i-1} - p_i) + (|p_i - p_{i+1}| - d)(p_{i+1} - p_i))``;
 - Tail: ``p'_1 = k_t (|p_1 - p_2| - d)(p_2 - p_1)``.
 
@@ -27,18 +28,9 @@ import numpy as np
 
 from agents.api import Action, AgentInfo, Observation
 
-DEFAULTS = {"d_m": 0.08, "k_f": 30.0, "k_t": 20.0, "projection_m": 0.05, "head_mode": "velocity",
-            "head_v_m_s": 0.04, "head_schedule": [[0.0, 0.0]], "target_m": [0.0, 0.0]}
+DEFAULTS = {"d_m": 0.08, "k_f": 30.0, "k_t": 20.0, "projection_m": 0.05, "head_v_m_s": 0.04,
+            "head_schedule": [[0.0, 0.0]]}
 """``head_schedule``: [[from_s, omega_rad_s], ...], the Head's turn rate from each time on."""
-
-
-def wheels_for(u_x: float, u_y: float, projection_m: float, wheel_radius_m: float, axle_m: float,
-               max_wheel_rad_s: float) -> tuple[float, float]:
-    """Wheel speeds that track the holonomic velocity (u_x, u_y), given in the robot's frame."""
-    v, omega = u_x, u_y / projection_m
-    left, right = (v - omega * axle_m / 2) / wheel_radius_m, (v + omega * axle_m / 2) / wheel_radius_m
-    scale = max(1.0, abs(left) / max_wheel_rad_s, abs(right) / max_wheel_rad_s)
-    return left / scale, right / scale
 
 
 def attraction(rel: np.ndarray, d_m: float) -> np.ndarray:
@@ -52,8 +44,6 @@ class ChainAgent:
         self.p, self.spec = p, info.platform
         self.index, self.n = int(p["index"]), int(p["robots"])  # 1 = Tail, n = Head
         self.ids = {int(k): int(v) for k, v in p.get("ids", {}).items()}  # chain index -> robot id
-        self.mode_override: tuple[float, float] | None = None
-        """A holonomic velocity (robot frame) that replaces the rule, set by a behaviour on top (caging)."""
 
     def neighbour(self, obs: Observation, chain_index: int) -> np.ndarray | None:
         robot_id = self.ids.get(chain_index)
@@ -65,8 +55,6 @@ class ChainAgent:
     def rule(self, obs: Observation) -> np.ndarray:
         p, i = self.p, self.index
         if i == self.n:  # Head
-            if p["head_mode"] == "target":
-                return np.zeros(2)  # a target needs a pose: see the caging behaviour
             return np.array([p["head_v_m_s"], self.head_omega(obs.t_s) * p["projection_m"]])
         u = np.zeros(2)
         gain = p["k_t"] if i == 1 else p["k_f"]
@@ -83,8 +71,9 @@ class ChainAgent:
                 omega = value
         return float(omega)
 
+    def track(self, u: np.ndarray) -> Action:
+        """Wheels that track the holonomic velocity ``u`` (robot frame) through the projection point."""
+        return Action(wheels=self.spec.wheel_speeds(float(u[0]), float(u[1]) / self.p["projection_m"]))
+
     def step(self, obs: Observation) -> Action:
-        u = self.mode_override if self.mode_override is not None else self.rule(obs)
-        s = self.spec
-        return Action(wheels=wheels_for(float(u[0]), float(u[1]), self.p["projection_m"], s.wheel_radius_m,
-                                        s.axle_m, s.max_wheel_speed_rad_s))
+        return self.track(self.rule(obs))

@@ -7,12 +7,9 @@ from agents.api import Action, AgentInfo, Observation
 
 class CircleAgent:
     def reset(self, info: AgentInfo) -> None:
-        spec = info.platform
         speed = float(info.params.get("speed_m_s", 0.15))
         radius = float(info.params.get("radius_m", 1.0))
-        omega = speed / radius  # counter-clockwise
-        r, axle = spec.wheel_radius_m, spec.axle_m
-        self.wheels = ((speed - omega * axle / 2) / r, (speed + omega * axle / 2) / r)
+        self.wheels = info.platform.wheel_speeds(speed, speed / radius)  # counter-clockwise
 
     def step(self, obs: Observation) -> Action:
         return Action(wheels=self.wheels)

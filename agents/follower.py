@@ -33,19 +33,15 @@ class FollowerAgent:
     def step(self, obs: Observation) -> Action:
         seen = detect(obs.camera, self.camera) if obs.camera is not None else []
         spec = self.spec
-        r, axle = spec.wheel_radius_m, spec.axle_m
         if not seen:
             self.detections.append(None)
-            omega = 0.5 * self.last_side
-            return Action(wheels=(-omega * axle / 2 / r, omega * axle / 2 / r))
+            return Action(wheels=spec.wheel_speeds(0.0, 0.5 * self.last_side))
         x, y = seen[0]
         self.detections.append((obs.t_s, x, y))
         self.last_side = 1.0 if y >= 0 else -1.0
         vmax = spec.max_speed_m_s
         v = max(-vmax, min(vmax, self.kp * (x - self.distance)))
         omega = self.kp * y / self.lookahead
-        limit = 2 * vmax / axle
+        limit = 2 * vmax / spec.axle_m
         omega = max(-limit, min(limit, omega))
-        left, right = (v - omega * axle / 2) / r, (v + omega * axle / 2) / r
-        scale = max(1.0, max(abs(left), abs(right)) / spec.max_wheel_speed_rad_s)  # keep the turn, slow down
-        return Action(wheels=(left / scale, right / scale))
+        return Action(wheels=spec.wheel_speeds(v, omega))

@@ -128,7 +128,7 @@ class Chain:
         self.truth: list[np.ndarray] = []
         sensor_rng = self.world.streams.get("range_bearing")
         params = {"d_m": d, "k_f": p.k_f, "k_t": p.k_t, "projection_m": 0.05 * s, "robots": p.robots,
-                  "ids": self.ids, "head_mode": "velocity", "head_v_m_s": p.head_v_m_s * s,
+                  "ids": self.ids, "head_v_m_s": p.head_v_m_s * s,
                   "head_schedule": head_schedule}
         self.agents = {}
         for k in range(1, p.robots + 1):
