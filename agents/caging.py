@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from agents.api import Action, AgentInfo, Observation
-from agents.chain import ChainAgent, attraction
+from agents.chain import ChainAgent
 from agents.chain_estimator import relative
 from agents.chain_tail import ChainTailAgent
 
@@ -54,18 +54,6 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
     return np.array([cx, cy]), float(math.sqrt(max(c + cx ** 2 + cy ** 2, 0.0)))
 
 
-class _Ring:
-    """The Follower rule over two given neighbours, for Head and Tail once the ring closes."""
-
-    def ring_rule(self: ChainAgent, obs: Observation, a: int, b: int) -> np.ndarray:
-        u = np.zeros(2)
-        for j in (a, b):
-            rel = self.neighbour(obs, j)
-            if rel is not None:
-                u += self.p["k_f"] * attraction(rel, self.p["d_m"])
-        return u
-
-
 def object_seen(obs: Observation) -> np.ndarray | None:
     for i, r, b in obs.neighbours:
         if i == OBJECT_ID:
@@ -73,7 +61,7 @@ def object_seen(obs: Observation) -> np.ndarray | None:
     return None
 
 
-class CagingHeadAgent(ChainAgent, _Ring):
+class CagingHeadAgent(ChainAgent):
     def reset(self, info: AgentInfo) -> None:
         super().reset(info)
         self.state = "search"
@@ -92,7 +80,7 @@ class CagingHeadAgent(ChainAgent, _Ring):
         elif self.state == "circle" and obj is not None:
             u = circling(obj, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=False)
         else:
-            u = self.ring_rule(obs, self.n - 1, 1)
+            u = self.pull(obs, (self.n - 1, 1), p["k_f"])  # the ring: the Tail is the second neighbour
         return self.track(u)
 
 
@@ -107,7 +95,7 @@ class CagingFollowerAgent(ChainAgent):
         return self.track(u)
 
 
-class CagingTailAgent(ChainTailAgent, _Ring):
+class CagingTailAgent(ChainTailAgent):
     def reset(self, info: AgentInfo) -> None:
         super().reset(info)
         self.state = "follow" if self.p.get("assist", True) else "follow_only"
@@ -148,7 +136,7 @@ class CagingTailAgent(ChainTailAgent, _Ring):
         elif self.state == "circle" and obj is not None:
             u = circling(obj, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=True)
         elif self.state == "ring":
-            u = self.ring_rule(obs, 2, self.n)
+            u = self.pull(obs, (2, self.n), p["k_f"])
         else:
             return action
         return self.track(u)

@@ -56,12 +56,17 @@ class ChainAgent:
         p, i = self.p, self.index
         if i == self.n:  # Head
             return np.array([p["head_v_m_s"], self.head_omega(obs.t_s) * p["projection_m"]])
+        if i == 1:  # Tail
+            return self.pull(obs, (2,), p["k_t"])
+        return self.pull(obs, (i - 1, i + 1), p["k_f"])
+
+    def pull(self, obs: Observation, chain_indices: tuple[int, ...], gain: float) -> np.ndarray:
+        """The spacing rule's velocity from the given chain neighbours (one out of range adds nothing)."""
         u = np.zeros(2)
-        gain = p["k_t"] if i == 1 else p["k_f"]
-        for j in ((i + 1,) if i == 1 else (i - 1, i + 1)):
+        for j in chain_indices:
             rel = self.neighbour(obs, j)
             if rel is not None:
-                u += gain * attraction(rel, p["d_m"])
+                u += gain * attraction(rel, self.p["d_m"])
         return u
 
     def head_omega(self, t_s: float) -> float:

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
+from runs.results import csv_bytes
 from runs.scenarios.base import RunResult
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -206,7 +207,6 @@ class AutoPercepScenario:
             rows.append((name, robot, stamp, t_mocap, round(m * 1000, 3), len(labels), *slots))
             counts[len(labels)] += 1
             distances += [d for *_, d in labels]
-        from runs.results import csv_bytes
         files[f"{folder}/labels.csv"] = csv_bytes(label_columns(p.max_neighbours), rows)
         histogram, edges = np.histogram(distances, bins=np.arange(0.0, 5.25, 0.25))
         stats = {"frames": len(frames), "kept": len(rows), "kept_fraction": len(rows) / max(len(frames), 1),
