@@ -53,9 +53,9 @@ from testbed.platforms import EPUCK  # noqa: E402
 from testbed.world import World  # noqa: E402
 
 
-def build(n: int, interface: str, radio: bool, seed: int = 1):
-    p = ScaleParams(robots=n, interface=interface, radio=RadioConfig() if radio else None)
-    world = World(SCALE.arena(p), seed)
+def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit"):
+    p = ScaleParams(robots=n, interface=interface, radio=RadioConfig() if radio else None, drive=drive)
+    world = World(SCALE.arena(p), seed, drive_model=drive)
     network = None
     if radio:
         network = RadioNetwork(world.env, p.radio, world.streams.get)

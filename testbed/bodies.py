@@ -18,6 +18,7 @@ import pymunk.batch as batch
 F = batch.BodyFields
 FLAGS = F.BODY_ID | F.ANGLE | F.POSITION | F.VELOCITY | F.ANGULAR_VELOCITY
 WRITE = F.VELOCITY | F.ANGULAR_VELOCITY
+PUSH = F.FORCE | F.TORQUE
 
 
 class BodyTable:
@@ -29,6 +30,8 @@ class BodyTable:
         write = batch.get_body_layout(WRITE)
         self.write_col = {f: write[f][0] for f in (F.VELOCITY, F.ANGULAR_VELOCITY)}
         self.write_stride = write.float_stride
+        push = batch.get_body_layout(PUSH)
+        self.push_col, self.push_stride = (push[F.FORCE][0], push[F.TORQUE][0]), push.float_stride
         self.bodies: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
         self._ids = np.zeros(0, np.uintp)
@@ -37,9 +40,11 @@ class BodyTable:
         self.control_rows = np.zeros(0, int)
         self.state = np.zeros((0, self.stride))
 
-    def add(self, body: pymunk.Body, control: pymunk.Body) -> None:
+    def add(self, body: pymunk.Body, control: pymunk.Body | None) -> None:
+        """``control``: the robot's kinematic control body (joint drive), or None (explicit drive)."""
         self.bodies.append(body)
-        self.controls.append(control)
+        if control is not None:
+            self.controls.append(control)
         self._ids = np.zeros(0, np.uintp)  # look the rows up again
 
     def read(self) -> np.ndarray:
@@ -66,14 +71,30 @@ class BodyTable:
         c = self.col[F.VELOCITY]
         return self.state[self.rows, c:c + 2]
 
+    def angular_velocities(self) -> np.ndarray:
+        return self.state[self.rows, self.col[F.ANGULAR_VELOCITY]]
+
     def write_controls(self, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
         """Set the control bodies' velocities; every other body keeps the velocity just read."""
+        self._write(self.control_rows, vx, vy, angular)
+
+    def push_bodies(self, fx: np.ndarray, fy: np.ndarray, torque: np.ndarray) -> None:
+        """Apply force and torque to the robot bodies for the coming step (explicit drive); none to the others.
+
+        Chipmunk clears every body's force after a step, so nothing set before is lost."""
+        out = np.zeros((len(self.state), self.push_stride))
+        f, t = self.push_col
+        out[self.rows, f], out[self.rows, f + 1], out[self.rows, t] = fx, fy, torque
+        buffer = batch.Buffer()
+        buffer.set_float_buf(out.tobytes())
+        batch.set_space_bodies(self.space, PUSH, buffer)
+
+    def _write(self, rows: np.ndarray, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
         v, w = self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY]
         out = np.empty((len(self.state), self.write_stride))
         wv, ww = self.write_col[F.VELOCITY], self.write_col[F.ANGULAR_VELOCITY]
         out[:, wv:wv + 2] = self.state[:, v:v + 2]
         out[:, ww] = self.state[:, w]
-        rows = self.control_rows
         out[rows, wv], out[rows, wv + 1], out[rows, ww] = vx, vy, angular
         buffer = batch.Buffer()
         buffer.set_float_buf(out.tobytes())

@@ -16,17 +16,36 @@ Every robot's wheel state lives in one ``DriveTable`` of arrays, so the
 physics step commands all drives with a few numpy operations (the same
 arithmetic, element by element, as one robot at a time); ``DifferentialDrive``
 is one robot's view of its row.
+
+Two models of the same traction limit (``DRIVE_MODELS``):
+- ``joint`` (the default): the constraint above, solved by Chipmunk with the
+  contacts. Two joints per robot are most of the solver's work: at 10,000
+  e-pucks a pymunk step took 12.8 ms with them and 1.5 ms without
+  (bench/scale.py prints the ratio).
+- ``explicit``: before each step a force and a torque, capped at the
+  traction limit, are applied that would bring the body's velocity to the
+  commanded one within the step (``traction_forces``); Chipmunk adds them to
+  the velocity before it solves the contacts, as it does the joints' impulses.
+  Unobstructed the robot moves exactly as commanded, a step later, like the
+  joints when they converge; against an obstacle the wheels push with the
+  same capped force, but the force is fixed before the solver runs instead
+  of being solved with the contacts, so a shoved robot resists a little
+  less smoothly. Used by the scale scenario; every seed scenario keeps
+  ``joint``, so their results are unchanged.
 """
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 import pymunk
 
 from testbed.arena import add_floor_friction
 from testbed.platforms import Platform
+
+DriveModel = Literal["joint", "explicit"]
+DRIVE_MODELS: tuple[DriveModel, ...] = ("joint", "explicit")
 
 
 class DriveTable:
@@ -37,7 +56,8 @@ class DriveTable:
 
     FIELDS: ClassVar[dict[str, int]] = {  # name: columns (0 for a vector)
         "wheels_rad_s": 2, "wheel_angle_rad": 2, "enabled": 0, "wheel_radius_m": 0, "axle_m": 0,
-        "max_wheel_speed_rad_s": 0}
+        "max_wheel_speed_rad_s": 0, "traction_m_s2": 0, "traction_rad_s2": 0,
+        "mass_kg": 0, "moment_kg_m2": 0}
 
     def __init__(self) -> None:
         self.count = 0
@@ -56,6 +76,10 @@ class DriveTable:
     wheel_radius_m = property(lambda self: self._view("wheel_radius_m"))
     axle_m = property(lambda self: self._view("axle_m"))
     max_wheel_speed_rad_s = property(lambda self: self._view("max_wheel_speed_rad_s"))
+    traction_m_s2 = property(lambda self: self._view("traction_m_s2"), doc="traction force / mass")
+    traction_rad_s2 = property(lambda self: self._view("traction_rad_s2"), doc="traction torque / moment")
+    mass_kg = property(lambda self: self._view("mass_kg"))
+    moment_kg_m2 = property(lambda self: self._view("moment_kg_m2"))
 
     def add(self, platform: Platform) -> int:
         if self.count == len(self._rows["enabled"]):
@@ -65,6 +89,11 @@ class DriveTable:
         self.enabled[i] = True
         self.wheel_radius_m[i], self.axle_m[i] = spec.wheel_radius_m, spec.axle_m
         self.max_wheel_speed_rad_s[i] = spec.max_wheel_speed_rad_s
+        force = platform.drive_force_n
+        moment = pymunk.moment_for_circle(platform.mass_kg, 0, platform.radius_m)
+        self.traction_m_s2[i] = force / platform.mass_kg
+        self.traction_rad_s2[i] = force * spec.axle_m / 2 / moment
+        self.mass_kg[i], self.moment_kg_m2[i] = platform.mass_kg, moment
         return i
 
     def control_velocities(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -75,6 +104,17 @@ class DriveTable:
         angular = self.wheel_radius_m * (right - left) / self.axle_m
         return speed * np.cos(angles_rad), speed * np.sin(angles_rad), angular
 
+    def traction_forces(self, angles_rad: np.ndarray, velocities: np.ndarray, angular_rad_s: np.ndarray,
+                        dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Force (x, y) and torque that take each body towards its commanded velocity, capped at traction."""
+        vx, vy, w = self.control_velocities(angles_rad)
+        dvx, dvy = vx - velocities[:, 0], vy - velocities[:, 1]
+        dv = np.hypot(dvx, dvy)
+        cap = self.traction_m_s2 * dt_s
+        scale = np.where(dv > cap, cap / np.maximum(dv, 1e-300), 1.0) * self.mass_kg / dt_s
+        w_cap = self.traction_rad_s2 * dt_s
+        return dvx * scale, dvy * scale, np.clip(w - angular_rad_s, -w_cap, w_cap) * self.moment_kg_m2 / dt_s
+
     def turn(self, dt_s: float) -> None:
         """Turn the wheels through one step (encoders count this, slipping or not)."""
         self.wheel_angle_rad[:] += np.where(self.enabled[:, None], self.wheels_rad_s, 0.0) * dt_s
@@ -83,11 +123,14 @@ class DriveTable:
 class DifferentialDrive:
     """One robot's row of a ``DriveTable``, and its control body in the space."""
 
-    def __init__(self, space: pymunk.Space, body: pymunk.Body, platform: Platform, table: DriveTable) -> None:
+    def __init__(self, space: pymunk.Space, body: pymunk.Body, platform: Platform, table: DriveTable,
+                 model: DriveModel = "joint") -> None:
         self.body, self.platform, self.table = body, platform, table
         self.index = table.add(platform)
         force = platform.drive_force_n
-        self.control, _, _ = add_floor_friction(space, body, force, force * platform.spec.axle_m / 2)
+        self.control: pymunk.Body | None = None  # the explicit model has no control body
+        if model == "joint":
+            self.control, _, _ = add_floor_friction(space, body, force, force * platform.spec.axle_m / 2)
 
     def command(self, left_rad_s: float, right_rad_s: float) -> None:
         limit = self.platform.spec.max_wheel_speed_rad_s

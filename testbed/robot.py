@@ -9,7 +9,7 @@ import pymunk
 
 from agents.api import Action, Observation, RxFrame
 from testbed.arena import ROBOT, Arena
-from testbed.drive import DifferentialDrive, DriveTable
+from testbed.drive import DifferentialDrive, DriveModel, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.sensors import FloorSensors, ProximitySensors, WheelEncoders
@@ -27,7 +27,7 @@ class RobotCounters:
 class Robot:
     def __init__(self, robot_id: int, platform: Platform, space: pymunk.Space, arena: Arena,
                  pose: tuple[float, float, float], streams: Streams, sensor_noise: bool = True,
-                 drives: DriveTable | None = None) -> None:
+                 drives: DriveTable | None = None, drive_model: DriveModel = "joint") -> None:
         self.id, self.platform, self.space, self.arena = robot_id, platform, space, arena
         radius = platform.radius_m
         self.body = pymunk.Body(platform.mass_kg, pymunk.moment_for_circle(platform.mass_kg, 0, radius))
@@ -38,7 +38,8 @@ class Robot:
         self.shape.filter = pymunk.ShapeFilter(group=robot_id + 1)
         self.query_filter = pymunk.ShapeFilter(group=robot_id + 1)
         space.add(self.body, self.shape)
-        self.drive = DifferentialDrive(space, self.body, platform, drives if drives is not None else DriveTable())
+        self.drive = DifferentialDrive(space, self.body, platform, drives if drives is not None else DriveTable(),
+                                       drive_model)
         prefix = f"robot/{robot_id}"
         self.proximity = ProximitySensors(platform, streams.get(f"{prefix}/proximity"), sensor_noise)
         self.floor = FloorSensors(platform, streams.get(f"{prefix}/floor"), sensor_noise)

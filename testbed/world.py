@@ -21,7 +21,7 @@ import simpy
 from agents.api import Action, Agent, AgentInfo, RxFrame
 from testbed.arena import MOVABLE, ROBOT, WALL, Arena
 from testbed.bodies import BodyTable
-from testbed.drive import DriveTable
+from testbed.drive import DriveModel, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.robot import Robot
@@ -43,8 +43,10 @@ class Radio(Protocol):
 
 class World:
     def __init__(self, arena: Arena, seed: int, physics_dt_s: float = 0.01, sensor_noise: bool = True,
-                 physics_iterations: int = 20) -> None:
+                 physics_iterations: int = 20, drive_model: DriveModel = "joint") -> None:
+        """``drive_model``: how wheels pull their bodies (``testbed.drive``); ``explicit`` is for scale."""
         self.arena, self.physics_dt_s, self.sensor_noise = arena, physics_dt_s, sensor_noise
+        self.drive_model = drive_model
         self.streams = Streams(seed)
         self.env = simpy.Environment()
         self.space = pymunk.Space()
@@ -85,7 +87,7 @@ class World:
 
     def add_robot(self, platform: Platform, pose: tuple[float, float, float]) -> Robot:
         robot = Robot(len(self.robots), platform, self.space, self.arena, pose, self.streams, self.sensor_noise,
-                      self.drives)
+                      self.drives, self.drive_model)
         self.robots.append(robot)
         self.bodies.add(robot.body, robot.drive.control)
         if len(self.robots) > len(self._odometer_m):
@@ -183,7 +185,9 @@ class World:
         while True:
             yield self.env.timeout(dt)
             start = time.perf_counter()
-            if len(self.robots) >= BATCH_MIN_ROBOTS:
+            if self.drive_model == "explicit":
+                self._drive_explicit(dt)
+            elif len(self.robots) >= BATCH_MIN_ROBOTS:
                 self._drive_batched(dt)
             else:
                 self._drive_each(dt)
@@ -198,6 +202,21 @@ class World:
         self.physics_steps += 1
         self.bodies.read()
         v = self.bodies.velocities()
+        self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
+
+    def _drive_explicit(self, dt: float) -> None:
+        """One physics step of the explicit drive: one batch read and one write, no joints to solve.
+
+        Chipmunk moves bodies by the velocity they have before it applies forces and solves
+        contacts, so the velocity read here is the one this step moves with: the odometer needs
+        no second read."""
+        bodies = self.bodies
+        bodies.read()
+        v = bodies.velocities()
+        bodies.push_bodies(*self.drives.traction_forces(bodies.angles(), v, bodies.angular_velocities(), dt))
+        self.drives.turn(dt)
+        self.space.step(dt)
+        self.physics_steps += 1
         self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
 
     def _drive_each(self, dt: float) -> None:

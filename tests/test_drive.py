@@ -6,20 +6,25 @@ import pytest
 
 from agents.api import Action
 from testbed.arena import Arena
+from testbed.drive import DRIVE_MODELS
 from testbed.platforms import EPUCK, PLATFORMS
 from testbed.world import World
 
 
-def lone_robot(pose=(0.2, 0.45, 0.0), noise=False, platform=EPUCK, arena=None):
-    world = World(arena or Arena(area_m=(3.0, 3.0)), seed=3, sensor_noise=noise)
+def lone_robot(pose=(0.2, 0.45, 0.0), noise=False, platform=EPUCK, arena=None, drive="joint"):
+    world = World(arena or Arena(area_m=(3.0, 3.0)), seed=3, sensor_noise=noise, drive_model=drive)
     return world, world.add_robot(platform, pose)
 
 
+drives = pytest.mark.parametrize("drive", DRIVE_MODELS)
+
+
+@drives
 @pytest.mark.parametrize("name", sorted(PLATFORMS))
-def test_straight_motion_at_platform_speed(name):
+def test_straight_motion_at_platform_speed(name, drive):
     platform = PLATFORMS[name]
     world, robot = lone_robot(pose=(0.3, 1.5, 0.0), platform=platform,
-                              arena=Arena(area_m=(1.0 + 10 * platform.spec.max_speed_m_s, 3.0)))
+                              arena=Arena(area_m=(1.0 + 10 * platform.spec.max_speed_m_s, 3.0)), drive=drive)
     w = platform.spec.max_wheel_speed_rad_s
     robot.act(Action(wheels=(w, w)))
     world.run(10.0)
@@ -28,15 +33,17 @@ def test_straight_motion_at_platform_speed(name):
     assert abs(robot.pose[1] - 1.5) < 1e-6 and abs(robot.pose[2]) < 1e-6
 
 
-def test_wheel_commands_are_clipped_to_the_platform():
-    world, robot = lone_robot()
+@drives
+def test_wheel_commands_are_clipped_to_the_platform(drive):
+    world, robot = lone_robot(drive=drive)
     robot.act(Action(wheels=(100.0, 100.0)))
     world.run(1.0)
     assert robot.body.velocity.x == pytest.approx(EPUCK.spec.max_speed_m_s)
 
 
-def test_rotation_in_place_at_expected_rate():
-    world, robot = lone_robot(pose=(1.0, 1.0, 0.0))
+@drives
+def test_rotation_in_place_at_expected_rate(drive):
+    world, robot = lone_robot(pose=(1.0, 1.0, 0.0), drive=drive)
     robot.act(Action(wheels=(-3.0, 3.0)))
     world.run(2.0)
     expected = 2 * EPUCK.spec.wheel_radius_m * 3.0 / EPUCK.spec.axle_m
@@ -47,8 +54,9 @@ def test_rotation_in_place_at_expected_rate():
     assert turned == pytest.approx(expected * 2.0, rel=0.02)
 
 
-def test_encoders_count_wheel_rotation_when_unobstructed():
-    world, robot = lone_robot()
+@drives
+def test_encoders_count_wheel_rotation_when_unobstructed(drive):
+    world, robot = lone_robot(drive=drive)
     robot.act(Action(wheels=(2 * math.pi, math.pi)))
     world.run(4.005)
     left, right = robot.observe(world.env.now, 0).wheel_steps
@@ -74,8 +82,9 @@ def test_encoder_slip_noise_grows_with_distance():
     assert 1.3 < spread[16.0] / spread[4.0] < 3.0
 
 
-def test_head_on_robots_stop_in_contact_without_overlap():
-    world = World(Arena(), seed=1, sensor_noise=False)
+@drives
+def test_head_on_robots_stop_in_contact_without_overlap(drive):
+    world = World(Arena(), seed=1, sensor_noise=False, drive_model=drive)
     a = world.add_robot(EPUCK, (0.5, 0.45, 0.0))
     b = world.add_robot(EPUCK, (0.8, 0.45, math.pi))
     for r in (a, b):
@@ -87,8 +96,9 @@ def test_head_on_robots_stop_in_contact_without_overlap():
     assert a.body.velocity.length < 1e-3 and b.body.velocity.length < 1e-3
 
 
-def test_robot_pushed_by_a_moving_one_is_shoved_not_passed_through():
-    world = World(Arena(), seed=1, sensor_noise=False)
+@drives
+def test_robot_pushed_by_a_moving_one_is_shoved_not_passed_through(drive):
+    world = World(Arena(), seed=1, sensor_noise=False, drive_model=drive)
     pusher = world.add_robot(EPUCK, (0.5, 0.45, 0.0))
     idle = world.add_robot(EPUCK, (0.6, 0.45, 0.0))
     pusher.act(Action(wheels=(2 * math.pi, 2 * math.pi)))
@@ -97,8 +107,9 @@ def test_robot_pushed_by_a_moving_one_is_shoved_not_passed_through():
     assert math.dist(pusher.pose[:2], idle.pose[:2]) > EPUCK.spec.diameter_m - 0.001
 
 
-def test_robot_driving_into_a_wall_slips_its_wheels():
-    world, robot = lone_robot(pose=(2.9, 1.5, 0.0))
+@drives
+def test_robot_driving_into_a_wall_slips_its_wheels(drive):
+    world, robot = lone_robot(pose=(2.9, 1.5, 0.0), drive=drive)
     robot.act(Action(wheels=(2 * math.pi, 2 * math.pi)))
     world.run(3.0)
     pose, steps = robot.pose, robot.observe(world.env.now, 0).wheel_steps
@@ -123,3 +134,39 @@ def test_movable_box_slides_when_pushed_and_stops_with_floor_friction():
     robot.act(Action(wheels=(0.0, 0.0)))
     world.run(4.0)
     assert body.velocity.length < 1e-6
+
+
+def test_explicit_drive_moves_unobstructed_robots_exactly_as_commanded():
+    """With nothing in reach and changes within the traction limit, the explicit drive's pose is the Euler
+    integration of the commanded wheel speeds, one step late (Chipmunk moves bodies, then applies forces)."""
+    world, robot = lone_robot(pose=(1.5, 1.5, 0.3), drive="explicit")
+    spec = EPUCK.spec
+    x, y, heading = robot.pose
+    v = (0.0, 0.0, 0.0)
+    for left, right in ((3.0, 1.0), (-2.0, 2.0), (3.0, 3.0)):
+        robot.act(Action(wheels=(left, right)))
+        steps = world.physics_steps
+        world.run(world.env.now + 1.0)
+        speed, turn = spec.wheel_radius_m * (left + right) / 2, spec.wheel_radius_m * (right - left) / spec.axle_m
+        for _ in range(world.physics_steps - steps):
+            command = (speed * math.cos(heading), speed * math.sin(heading), turn)
+            x, y, heading = x + v[0] * 0.01, y + v[1] * 0.01, heading + v[2] * 0.01
+            v = command
+        assert robot.pose == pytest.approx((x, y, math.remainder(heading, math.tau)), abs=1e-9)
+    assert world.odometer_m[0] > 0.05
+
+
+def test_explicit_and_joint_drives_trace_the_same_path_a_step_apart():
+    paths = {}
+    for drive in DRIVE_MODELS:
+        world, robot = lone_robot(pose=(1.5, 1.5, 0.0), drive=drive)
+        path = []
+        for left, right in ((3.0, 1.0), (-2.0, 2.0), (6.0, 6.0)):
+            robot.act(Action(wheels=(left, right)))
+            world.run(world.env.now + 1.0)
+            path.append(robot.pose)
+        paths[drive] = path
+    step_m = EPUCK.spec.max_speed_m_s * 0.01
+    for a, b in zip(paths["joint"], paths["explicit"], strict=True):
+        assert math.dist(a[:2], b[:2]) < 3 * step_m and abs(a[2] - b[2]) < 0.05
+

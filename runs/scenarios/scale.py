@@ -44,6 +44,8 @@ class ScaleParams(Strict):
     sensor_noise: bool = True
     lines: bool = False
     """Boundary lines on the floor (the random walk ignores the floor sensors; they are read anyway)."""
+    drive: Literal["explicit", "joint"] = "explicit"
+    """How wheels pull bodies (``testbed.drive``): ``explicit`` has no joints to solve, 8x cheaper at 10,000."""
     physics_dt_s: float = Field(0.01, gt=0, le=0.05)
     physics_iterations: int = Field(20, ge=1)
 
@@ -70,7 +72,7 @@ class ScaleScenario:
         p: ScaleParams = run.params
         arena = self.arena(p)
         world = World(arena, run.seed, physics_dt_s=p.physics_dt_s, sensor_noise=p.sensor_noise,
-                      physics_iterations=p.physics_iterations)
+                      physics_iterations=p.physics_iterations, drive_model=p.drive)
         network = None
         if p.radio is not None:
             network = RadioNetwork(world.env, p.radio, world.streams.get, record=run.record.messages)
