@@ -16,9 +16,90 @@ import numpy as np
 def keyed_normal(seed: int, *key: int) -> float:
     """A standard normal determined by ``seed`` and ``key`` alone."""
     a, b = np.random.SeedSequence(seed, spawn_key=tuple(k & 0xFFFFFFFF for k in key)).generate_state(2)
-    u1 = (int(a) + 1) / 4294967297.0  # in (0, 1)
-    u2 = int(b) / 4294967296.0
+    return _box_muller(int(a), int(b))
+
+
+def _box_muller(a: int, b: int) -> float:
+    u1 = (a + 1) / 4294967297.0  # in (0, 1)
+    u2 = b / 4294967296.0
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(math.tau * u2)
+
+
+# numpy's SeedSequence (O'Neill's seed_seq_fe with a pool of 4 words), in uint32 arithmetic
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_L, _MIX_R, _MASK = 0xCA01F9DD, 0x4973F715, 0xFFFFFFFF
+
+
+class KeyedStates:
+    """``SeedSequence(seed, spawn_key=(tag, a, b)).generate_state(2)`` for whole arrays of (a, b) at once.
+
+    A link's shadowing is drawn from its endpoints' ids with SeedSequence (order-free and
+    seeded); at 10,000 robots a frame has thousands of links, and one SeedSequence each costs
+    microseconds. The seed's part of the pool is the same for every key, so it is mixed once
+    here; only the three key words are mixed per link, in numpy. Equal to SeedSequence bit
+    for bit (tested).
+    """
+
+    def __init__(self, seed: int) -> None:
+        words = []
+        while seed > 0:
+            words.append(seed & _MASK)
+            seed >>= 32
+        words = (words or [0]) + [0] * max(0, 4 - len(words or [0]))
+        self.hash_const = _INIT_A
+        pool = [self._hashmix(words[i]) if i < len(words) else self._hashmix(0) for i in range(4)]
+        for src in range(4):
+            for dst in range(4):
+                if src != dst:
+                    pool[dst] = self._mix(pool[dst], self._hashmix(pool[src]))
+        for extra in words[4:]:
+            for dst in range(4):
+                pool[dst] = self._mix(pool[dst], self._hashmix(extra))
+        self.pool = pool
+        # the constants the three key words will be hashed with, in order
+        self.key_consts = []
+        for _ in range(3 * 4):
+            self.key_consts.append(self.hash_const)
+            self.hash_const = (self.hash_const * _MULT_A) & _MASK
+
+    def _hashmix(self, value: int) -> int:
+        value ^= self.hash_const
+        self.hash_const = (self.hash_const * _MULT_A) & _MASK
+        value = (value * self.hash_const) & _MASK
+        return value ^ (value >> 16)
+
+    @staticmethod
+    def _mix(x: int, y: int) -> int:
+        r = (_MIX_L * x - _MIX_R * y) & _MASK
+        return r ^ (r >> 16)
+
+    def states(self, tag: int, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The two state words of every key (tag, a[i], b[i]), as uint64 arrays of 32-bit values."""
+        m = np.uint64(_MASK)
+        keys = [np.full(len(a), tag & _MASK, np.uint64), np.asarray(a, np.uint64) & m, np.asarray(b, np.uint64) & m]
+        pool = [np.full(len(a), v, np.uint64) for v in self.pool]
+        c = iter(self.key_consts)
+        for word in keys:
+            for dst in range(4):
+                h = next(c)
+                value = word ^ np.uint64(h)
+                value = (value * np.uint64((h * _MULT_A) & _MASK)) & m
+                value ^= value >> np.uint64(16)
+                r = (np.uint64(_MIX_L) * pool[dst] + (m + np.uint64(1) - (np.uint64(_MIX_R) * value) & m)) & m
+                pool[dst] = r ^ (r >> np.uint64(16))
+        out, h = [], _INIT_B
+        for i in range(2):
+            value = pool[i] ^ np.uint64(h)
+            h = (h * _MULT_B) & _MASK
+            value = (value * np.uint64(h)) & m
+            out.append(value ^ (value >> np.uint64(16)))
+        return out[0], out[1]
+
+    def normals(self, tag: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``keyed_normal(seed, tag, a[i], b[i])`` for every i (the same floats: math's log and cos,
+        not numpy's, which differ in the last bit for about 0.2 % of values on AVX-512 machines)."""
+        s1, s2 = self.states(tag, a, b)
+        return np.array([_box_muller(x, y) for x, y in zip(s1.tolist(), s2.tolist(), strict=True)], float)
 
 
 class Shadowing:
@@ -26,6 +107,7 @@ class Shadowing:
         self.seed, self.sigma_db, self.symmetric, self.board_sigma_db = seed, sigma_db, symmetric, board_sigma_db
         self._links: dict[tuple[int, int], float] = {}
         self._boards: dict[int, float] = {}
+        self._keyed = KeyedStates(seed)
 
     def link_db(self, source: int, receiver: int) -> float:
         """Static shadowing gain (dB, positive is a stronger signal) on the link."""
@@ -33,6 +115,21 @@ class Shadowing:
         if key not in self._links:
             self._links[key] = self.sigma_db * keyed_normal(self.seed, 1, *key) if self.sigma_db else 0.0
         return self._links[key]
+
+    def links_db(self, source: int, receivers: list[int]) -> np.ndarray:
+        """``link_db(source, r)`` for every receiver r, the links not drawn yet drawn in one batch."""
+        if not self.sigma_db:
+            return np.zeros(len(receivers))
+        if self.symmetric:
+            keys = [(source, r) if source < r else (r, source) for r in receivers]
+        else:
+            keys = [(source, r) for r in receivers]
+        links = self._links
+        new = [k for k in keys if k not in links]
+        if new:
+            a, b = np.array(new, np.int64).reshape(-1, 2).T
+            links.update(zip(new, (self.sigma_db * self._keyed.normals(1, a, b)).tolist(), strict=True))
+        return np.array([links[k] for k in keys], float)
 
     def board_db(self, node: int) -> float:
         """Per-board offset, applied to both the node's transmit power and its receiver."""

@@ -17,6 +17,17 @@ sync, with interference raising the floor by 1 dB or more); ``busy`` (the
 receiver was transmitting, half duplex, or already locked onto another
 frame). Signals under ``cutoff_dbm`` are ignored and not recorded.
 
+The receivers of a transmission are found by range first: a node farther
+than ``cutoff_range_m`` (where the path loss alone, without shadowing, board
+offsets or fading, brings the sender's power down to ``cutoff_dbm``) is
+never considered; within it, the received power after shadowing decides.
+So a link that shadowing lifts above the cutoff from beyond that range is
+ignored: a signal at least ``cutoff_dbm`` weak on the median, about 15 dB
+under the noise floor. With ``use_position_table`` the range query is one
+numpy distance computation over every node, instead of a Python call per
+node; the per-receiver work is then proportional to the nodes in range, not
+to all nodes.
+
 Simplifications: the sync decision is taken at the frame's first bit, not at
 the end of the preamble; RSSI is the frame's received power rounded to 1 dBm
 (the CC2420 averages 8 symbols); the recorded SINR of a frame a receiver
@@ -41,6 +52,10 @@ INTERFERENCE_FLOOR_FACTOR = 10 ** (1 / 10) - 1  # interference that lifts the fl
 PREAMBLE_S = phy.PREAMBLE_BYTES * phy.BYTE_S
 BIT_S = 1.0 / phy.BIT_RATE_BPS
 BER_UNDERFLOW_SINR = 75.0  # exp(-10 g), annex E's largest term, is 0.0 in float64 beyond g = 74.5 (18.7 dB)
+
+
+def distances_m(positions: np.ndarray, x: float, y: float, z: float) -> np.ndarray:
+    return np.sqrt((positions[:, 0] - x) ** 2 + (positions[:, 1] - y) ** 2 + (positions[:, 2] - z) ** 2)
 
 
 @dataclass
@@ -103,11 +118,69 @@ class Medium:
         self.cutoff_mw = float(phy.db_to_mw(config.cutoff_dbm))
         self._next_tx = 0
         self.active: dict[int, Transmission] = {}
+        self._order: list[int] = []  # node ids in the order they were added
+        self._table_ids: set[int] = set()
+        self._position_table: Callable[[], np.ndarray] | None = None
+        self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool))
 
-    def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float) -> None:
+    def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
+                 in_table: bool = False) -> None:
+        """``in_table``: the node's position is also row ``node_id`` of the position table (see below)."""
         if node_id in self.nodes:
             raise ValueError(f"radio node {node_id} exists already")
         self.nodes[node_id] = NodeState(position, tx_power_dbm)
+        self._order.append(node_id)
+        if in_table:
+            self._table_ids.add(node_id)
+
+    def use_position_table(self, table: Callable[[], np.ndarray]) -> None:
+        """Read the positions of the nodes added ``in_table`` from ``table()`` (row i: node i) in one call.
+
+        ``table()[i]`` must equal node i's own position callable at any moment: it is a faster
+        way to the same numbers (the world's body table), not another model."""
+        self._position_table = table
+
+    def _node_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Node ids in the order added, and whether each is in the position table."""
+        ids, _ = self._arrays
+        if len(ids) != len(self._order):
+            ids = np.array(self._order, np.int64)
+            self._arrays = (ids, np.array([i in self._table_ids for i in self._order], bool))
+        return self._arrays
+
+    def cutoff_range_m(self, source: int) -> float:
+        """Beyond this distance the median received power of ``source`` is under ``cutoff_dbm``."""
+        c = self.config
+        excess_db = self.nodes[source].tx_power_dbm - c.cutoff_dbm - c.reference_loss_db
+        return c.reference_distance_m * 10 ** (excess_db / (10 * c.path_loss_exponent))
+
+    def positions(self, ids: np.ndarray) -> np.ndarray:
+        """(len(ids), 3) positions of the nodes ``ids``."""
+        out = np.empty((len(ids), 3))
+        if self._position_table is None or not self._table_ids:
+            for k, node in enumerate(ids.tolist()):
+                out[k] = self.nodes[node].position()
+            return out
+        in_table = np.array([i in self._table_ids for i in ids.tolist()], bool)
+        out[in_table] = self._position_table()[ids[in_table]]
+        for k in np.flatnonzero(~in_table).tolist():
+            out[k] = self.nodes[int(ids[k])].position()
+        return out
+
+    def in_range(self, source: int) -> tuple[list[int], np.ndarray]:
+        """The other nodes within ``cutoff_range_m`` of ``source``, in the order they were added, and
+        their distances (m)."""
+        ids, in_table = self._node_arrays()
+        if len(ids) < 2:
+            return [], np.zeros(0)
+        if self._position_table is not None and in_table.all():  # the fast path: one table read
+            where = self._position_table()[ids]
+        else:
+            where = self.positions(ids)
+        sx, sy, sz = where[ids == source][0]
+        d = distances_m(where, sx, sy, sz)
+        keep = (d <= self.cutoff_range_m(source)) & (ids != source)
+        return ids[keep].tolist(), d[keep]
 
     # --- sensing -------------------------------------------------------------------
     def energy_dbm(self, node_id: int) -> float:
@@ -118,16 +191,19 @@ class Medium:
         """Energy-detection CCA (mode 1)."""
         return self.energy_dbm(node_id) < self.config.cca_threshold_dbm
 
-    def received_power_dbm(self, source: int, receivers: list[int]) -> np.ndarray:
+    def received_power_dbm(self, source: int, receivers: list[int], d_m: np.ndarray | None = None) -> np.ndarray:
+        """At each receiver; ``d_m``: their distances, if known already."""
         c, src = self.config, self.nodes[source]
-        sx, sy, sz = src.position()
-        pos = np.array([self.nodes[r].position() for r in receivers], float).reshape(-1, 3)
-        d = np.sqrt((pos[:, 0] - sx) ** 2 + (pos[:, 1] - sy) ** 2 + (pos[:, 2] - sz) ** 2)
+        if d_m is None:
+            where = self.positions(np.array([*receivers, source], np.int64))
+            d_m = distances_m(where[:-1], *where[-1])
+        d = d_m
         power = src.tx_power_dbm - phy.path_loss_db(d, c.path_loss_exponent, c.reference_loss_db,
                                                      c.reference_distance_m)
         board = self.shadowing.board_db(source)
-        power += np.array([self.shadowing.link_db(source, r) + board + self.shadowing.board_db(r)
-                           for r in receivers])
+        boards = (np.array([self.shadowing.board_db(r) for r in receivers]) if self.shadowing.board_sigma_db
+                  else np.zeros(len(receivers)))
+        power += self.shadowing.links_db(source, receivers) + board + boards
         if c.fading_sigma_db > 0:
             power += c.fading_sigma_db * self.fading.standard_normal(len(receivers))
         return power
@@ -143,9 +219,9 @@ class Medium:
             self._fate(sender.locked, frame.source, "busy")
             sender.locked = None
         sender.transmitting = True
-        others = [n for n in self.nodes if n != frame.source]
+        others, d_m = self.in_range(frame.source)
         if others:
-            powers_mw = phy.db_to_mw(self.received_power_dbm(frame.source, others)).tolist()
+            powers_mw = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m)).tolist()
             for receiver, p_mw in zip(others, powers_mw, strict=True):
                 if p_mw >= self.cutoff_mw:
                     tx.power_mw[receiver] = p_mw

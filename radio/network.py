@@ -61,16 +61,21 @@ class RadioNetwork:
         self.enabled: dict[int, bool] = {}
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]] | tuple[float, float, float],
-                 config: RadioConfig | None = None) -> None:
-        """Add a node; ``config`` overrides the network's settings for this node (power, host drops)."""
+                 config: RadioConfig | None = None, in_table: bool = False) -> None:
+        """Add a node; ``config`` overrides the network's settings for this node (power, host drops);
+        ``in_table``: its position is also row ``node_id`` of the position table (``use_position_table``)."""
         cfg = config or self.config
         where = position if callable(position) else (lambda p=tuple(position): p)
-        self.medium.add_node(node_id, where, cfg.tx_power_dbm)
+        self.medium.add_node(node_id, where, cfg.tx_power_dbm, in_table)
         self.node_config[node_id] = cfg
         self.counters[node_id] = NodeCounters()
         self.enabled[node_id] = True
         self.macs[node_id] = Mac(self.env, self.medium, node_id, cfg, self.stream(f"radio/backoff/{node_id}"),
                                  self._on_sender_fate)
+
+    def use_position_table(self, table: Callable[[], np.ndarray]) -> None:
+        """``table()``: an (N, 3) array whose row i is node i's position now (``Medium.use_position_table``)."""
+        self.medium.use_position_table(table)
 
     def set_enabled(self, node_id: int, enabled: bool) -> None:
         """A switched-off node neither sends nor receives (its queue is flushed)."""

@@ -38,7 +38,10 @@ class Radio(Protocol):
 
     def send(self, source: int, payload: bytes, destination: int) -> None: ...
 
-    def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]]) -> None: ...
+    def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]],
+                 in_table: bool = False) -> None: ...
+
+    def use_position_table(self, table: Callable[[], np.ndarray]) -> None: ...
 
 
 class World:
@@ -68,6 +71,8 @@ class World:
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
+        self._radio_stamp: tuple[int, int] | None = None
+        self._radio_xyz = np.zeros((0, 3))
         self.unsent_frames = 0
         self.physics_steps = 0
         self._stop = self.env.event()
@@ -82,6 +87,7 @@ class World:
         """Put every robot (present and future) on ``radio``; received frames reach agents' ``obs.rx``."""
         self.radio, self.antenna_height_m = radio, antenna_height_m
         radio.on_receive = self._receive
+        radio.use_position_table(self._radio_positions)
         for robot in self.robots:
             self._join_radio(robot)
 
@@ -104,7 +110,23 @@ class World:
         def position() -> tuple[float, float, float]:
             p = body.position
             return (p.x, p.y, height)
-        self.radio.add_node(robot.id, position)
+        self.radio.add_node(robot.id, position, in_table=True)
+
+    def _radio_positions(self) -> np.ndarray:
+        """Every robot's antenna (x, y, height), row = robot id: the radio's range query in one array.
+
+        Bodies move only in the physics step, so the array is read once per step (when a frame
+        asks) and equals what each robot's own position callable would give."""
+        stamp = (self.physics_steps, len(self.robots))
+        if self._radio_stamp != stamp:
+            if len(self.robots) >= BATCH_MIN_ROBOTS:
+                self.bodies.read()
+                xy = self.bodies.positions()
+            else:
+                xy = np.array([tuple(r.body.position) for r in self.robots], float).reshape(-1, 2)
+            self._radio_xyz = np.column_stack([xy, np.full(len(xy), self.antenna_height_m)])
+            self._radio_stamp = stamp
+        return self._radio_xyz
 
     def _receive(self, node: int, payload: bytes, source: int, rssi_dbm: float, t_s: float) -> None:
         if node in self.inboxes and self.robots[node].alive:
