@@ -189,3 +189,42 @@ def test_shadowing_is_static_per_link_and_symmetric():
     values = [net.shadowing.link_db(a, b) for a in range(20) for b in range(20) if a < b]
     assert values == [net.shadowing.link_db(b, a) for a in range(20) for b in range(20) if a < b]
     assert np.std(values) == pytest.approx(4.0, rel=0.15)
+
+
+def test_batched_link_draws_equal_seed_sequence_draws():
+    from radio.links import KeyedStates, keyed_normal
+
+    for seed in (0, 7, 2**40 + 3, 2**63 - 1):
+        a, b = np.array([0, 1, 9999, 65535, 3]), np.array([3, 4, 10000, 1, 2**32 + 5])
+        batch = KeyedStates(seed).normals(1, a, b)
+        assert batch.tolist() == [keyed_normal(seed, 1, int(x), int(y)) for x, y in zip(a, b, strict=True)]
+
+
+def test_range_query_with_a_position_table_equals_position_callables():
+    """The world's position table is a faster way to the same receivers, powers and fates."""
+    positions = np.random.default_rng(3).uniform(0, 40, (60, 3))
+    positions[:, 2] = 0.05
+    results = []
+    for table in (False, True):
+        env = simpy.Environment()
+        net = RadioNetwork(env, RadioConfig(tx_power_dbm=-25.0), Streams(5).get, record=True)
+        for i, p in enumerate(positions):
+            net.add_node(i, tuple(p), in_table=table)
+        if table:
+            net.use_position_table(lambda: positions)
+        for i in range(0, 60, 3):
+            env.process(_send_at(env, net, i, 0.01 * i))
+        env.run(2.0)
+        results.append(net.messages)
+    assert results[0] == results[1] and len(results[0]) > 100
+    medium = net.medium
+    receivers, d = medium.in_range(0)
+    assert 0 < len(receivers) < 59 and (d <= medium.cutoff_range_m(0)).all()
+    # beyond the range nobody hears the frame: no fate at all is recorded for those nodes
+    far = {i for i in range(1, 60) if np.linalg.norm(positions[i] - positions[0]) > medium.cutoff_range_m(0)}
+    assert far and not far & {m[6] for m in results[1] if m[4] == 0}
+
+
+def _send_at(env, net, node, t_s):
+    yield env.timeout(t_s)
+    net.send(node, b"beacon-%d" % node)
