@@ -213,7 +213,7 @@ def test_range_query_with_a_position_table_equals_position_callables():
         if table:
             net.use_position_table(lambda: positions)
         for i in range(0, 60, 3):
-            env.process(_send_at(env, net, i, 0.01 * i))
+            env.process(_beacon_at(env, net, i, 0.01 * i))
         env.run(2.0)
         results.append(net.messages)
     assert results[0] == results[1] and len(results[0]) > 100
@@ -225,6 +225,6 @@ def test_range_query_with_a_position_table_equals_position_callables():
     assert far and not far & {m[6] for m in results[1] if m[4] == 0}
 
 
-def _send_at(env, net, node, t_s):
+def _beacon_at(env, net, node, t_s):
     yield env.timeout(t_s)
     net.send(node, b"beacon-%d" % node)
