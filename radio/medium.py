@@ -282,7 +282,7 @@ class Medium:
             return -math.inf if prr <= 0 else (bits / total_bits) * math.log(prr)
         if sinr_linear > BER_UNDERFLOW_SINR:  # every term of annex E's sum underflows: BER is exactly 0
             return 0.0
-        ber = float(phy.oqpsk_ber(sinr_linear))
+        ber = phy.oqpsk_ber_scalar(sinr_linear)
         return -math.inf if ber >= 1 else bits * math.log1p(-ber)
 
     def _end(self, tx: Transmission) -> None:

@@ -75,6 +75,20 @@ def oqpsk_ber(sinr_linear):
     return np.clip(ber, 0.0, 0.5)
 
 
+_TERMS = [(float(sign * binom), 20.0 * (1.0 / k - 1.0)) for sign, binom, k in zip(_SIGN, _BINOM, _K, strict=True)]
+
+
+def oqpsk_ber_scalar(sinr_linear: float) -> float:
+    """``oqpsk_ber`` for one SINR, in plain floats: the medium evaluates it once per receiver and
+    interference change, where numpy's per-call overhead was a third of a 1,000-robot radio run.
+    Equal to ``oqpsk_ber`` to about 1e-16 absolute (float sums in another order; tested)."""
+    g = max(sinr_linear, 0.0)
+    total = 0.0
+    for coefficient, rate in _TERMS:
+        total += coefficient * math.exp(rate * g)
+    return min(max((8.0 / 15.0) * (1.0 / 16.0) * total, 0.0), 0.5)
+
+
 def packet_success_prob(sinr_db, psdu: int):
     """(1 - BER)^N over the bits after the preamble (SFD, PHR and PSDU), as ns-3 and INET count."""
     bits = (SHR_PHR_BYTES - PREAMBLE_BYTES + psdu) * 8

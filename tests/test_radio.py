@@ -228,3 +228,9 @@ def test_range_query_with_a_position_table_equals_position_callables():
 def _beacon_at(env, net, node, t_s):
     yield env.timeout(t_s)
     net.send(node, b"beacon-%d" % node)
+
+
+def test_scalar_ber_equals_the_vectorized_annex_e_sum():
+    g = np.concatenate([np.linspace(0, 80, 20001), [1e-9, 0.5, 1.0, 3.0]])
+    scalar = np.array([phy.oqpsk_ber_scalar(float(x)) for x in g])
+    np.testing.assert_allclose(scalar, phy.oqpsk_ber(g), rtol=1e-9, atol=1e-12)
