@@ -15,12 +15,16 @@ Per N, side by side:
   (radio MAC, medium and network, plus the SimPy kernel) as total minus those.
 
 Before/after ratios of each optimization, measured in this run:
-- batch body state (pymunk.batch) against the per-robot attribute loop it
-  replaced: one physics step at N robots;
+- the explicit drive (no joints) against the joint drive, each with batch
+  body state (pymunk.batch), and batch body state against the per-robot
+  attribute loop it replaced: one physics step at N robots;
 - batched ray casts against pymunk ``segment_query_first`` per ray: one IR
   sweep of every robot;
 - the radio's exact BER shortcut (annex E underflows above 18.7 dB) against
-  evaluating the sum every time: the same radio run.
+  evaluating the sum every time, annex E's sum in plain floats against numpy
+  per call, and the range query over the world's position array (with link
+  shadowing drawn in batches) against a position call and a SeedSequence per
+  receiver: the same radio run, each optimization undone in turn.
 
 With the radio on, every beacon reaches every robot on these tables (the
 -110 dBm cutoff lies about 130 m away at 0 dBm), so radio work grows as N^2;
@@ -43,8 +47,10 @@ import time
 
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
+import numpy as np  # noqa: E402
+
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import medium  # noqa: E402
+from radio import medium, phy  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -53,13 +59,17 @@ from testbed.platforms import EPUCK  # noqa: E402
 from testbed.world import World  # noqa: E402
 
 
-def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit"):
+def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit", table: bool = True):
     p = ScaleParams(robots=n, interface=interface, radio=RadioConfig() if radio else None, drive=drive)
     world = World(SCALE.arena(p), seed, drive_model=drive)
     network = None
     if radio:
         network = RadioNetwork(world.env, p.radio, world.streams.get)
         world.attach_radio(network, p.radio.antenna_height_m)
+        if not table:  # undo: every position by its own callable, every new link by its own SeedSequence
+            network.medium.use_position_table(None)
+            shadowing = network.shadowing
+            shadowing.links_db = lambda source, receivers: np.array([shadowing.link_db(source, r) for r in receivers])
     poses = random_poses(n, (0.0, 0.0, *world.arena.area_m), EPUCK.radius_m, world.streams.get("placement"))
     robots = [world.add_robot(EPUCK, pose) for pose in poses]
     params = {"beacon_period_s": 1.0 if radio else math.inf}
@@ -73,12 +83,19 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
     return world, population, network
 
 
-def one(n: int, interface: str, radio: bool, duration_s: float, ber_shortcut: bool) -> dict:
+UNDO = ("ber_shortcut", "scalar_ber", "range_table", "explicit_drive")
+"""Optimizations a configuration can undo, to measure each against what it replaced."""
+
+
+def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = ()) -> dict:
     """One configuration, in this process: rates, layers, peak memory."""
-    if not ber_shortcut:
+    if "ber_shortcut" in undo:
         medium.BER_UNDERFLOW_SINR = math.inf
+    if "scalar_ber" in undo:
+        phy.oqpsk_ber_scalar = lambda g: float(phy.oqpsk_ber(g))
     start = time.perf_counter()
-    world, population, network = build(n, interface, radio)
+    world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
+                                       table="range_table" not in undo)
     setup = time.perf_counter() - start
     start = time.perf_counter()
     world.run(duration_s)
@@ -96,30 +113,30 @@ def one(n: int, interface: str, radio: bool, duration_s: float, ber_shortcut: bo
             "peak_mem_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, ber_shortcut: bool = True) -> dict:
+def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = ()) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--one", str(n), interface, str(int(radio)), str(duration_s),
-           str(int(ber_shortcut))]
+           ",".join(undo)]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
-def physics_step_ratio(n: int, steps: int = 50) -> tuple[float, float]:
-    """Wall ms per physics step (drive, pymunk step, odometer): batch table against attribute access per robot.
+def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float]:
+    """Wall ms per physics step (drive, pymunk step, odometer): the explicit drive, the joint drive with the
+    batch table, and the joint drive with attribute access per robot.
 
-    The world picks the faster of the two by N (``testbed.world.BATCH_MIN_ROBOTS``); both give the same bits."""
-    world, _, _ = build(n, "population", False)
-    for i, r in enumerate(world.robots):
-        r.drive.command(3.0 - i % 3, 3.0)
-    dt = world.physics_dt_s
-    start = time.perf_counter()
-    for _ in range(steps):
-        world._drive_batched(dt)
-    batched = (time.perf_counter() - start) / steps * 1000
-    start = time.perf_counter()
-    for _ in range(steps):
-        world._drive_each(dt)
-    reference = (time.perf_counter() - start) / steps * 1000
-    return batched, reference
+    For the joint drive the world picks the faster of the last two by N (``testbed.world.BATCH_MIN_ROBOTS``);
+    both give the same bits."""
+    out = []
+    for drive, step in (("explicit", "_drive_explicit"), ("joint", "_drive_batched"), ("joint", "_drive_each")):
+        world, _, _ = build(n, "population", False, drive=drive)
+        for i, r in enumerate(world.robots):
+            r.drive.command(3.0 - i % 3, 3.0)
+        dt, run = world.physics_dt_s, getattr(world, step)
+        start = time.perf_counter()
+        for _ in range(steps):
+            run(dt)
+        out.append((time.perf_counter() - start) / steps * 1000)
+    return tuple(out)
 
 
 def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
@@ -139,8 +156,8 @@ def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--one":
-        n, interface, radio, duration, shortcut = sys.argv[2:7]
-        print(json.dumps(one(int(n), interface, radio == "1", float(duration), shortcut == "1")))
+        n, interface, radio, duration, undo = sys.argv[2:7]
+        print(json.dumps(one(int(n), interface, radio == "1", float(duration), tuple(filter(None, undo.split(","))))))
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000])
@@ -172,20 +189,28 @@ def main() -> None:
                   f"{r['peak_mem_mb']:>8.0f}  {split}   ({d:g} s simulated)", flush=True)
     print("before/after, same run:")
     for n in args.robots:
-        batched, reference = physics_step_ratio(n, steps=max(5, min(100, 20000 // n)))
-        print(f"  N={n:>5} physics step: batched {batched:.3f} ms, per-robot {reference:.3f} ms, "
-              f"ratio {reference / batched:.2f}")
+        explicit, batched, reference = physics_step_ms(n, steps=max(5, min(100, 20000 // n)))
+        print(f"  N={n:>5} physics step: explicit drive {explicit:.3f} ms, joint drive batched {batched:.3f} ms, "
+              f"joint per-robot {reference:.3f} ms; joint/explicit {min(batched, reference) / explicit:.2f}, "
+              f"per-robot/batched {reference / batched:.2f}")
         batched, reference = ray_cast_ratio(n, sweeps=max(2, min(20, 20000 // n)))
         print(f"  N={n:>5} IR sweep: batched {batched:.3f} ms, pymunk per ray {reference:.3f} ms, "
               f"ratio {reference / batched:.2f}")
         per = [r for r in rows if r["n"] == n and not r["radio"]]
         if len(per) == 2:
             print(f"  N={n:>5} whole run, population / per-robot rtf ratio {per[0]['rtf'] / per[1]['rtf']:.2f}")
-    n_radio = min(args.robots, key=lambda n: abs(n - 100))
-    on = subprocess_one(n_radio, "population", True, 5.0)
-    off = subprocess_one(n_radio, "population", True, 5.0, ber_shortcut=False)
-    print(f"  N={n_radio:>5} radio run: BER shortcut rtf {on['rtf']:.2f}, without {off['rtf']:.2f}, "
-          f"ratio {on['rtf'] / off['rtf']:.2f}")
+    n_radio = min(args.robots, key=lambda n: abs(n - 1000))
+    d_radio = 1.0 if n_radio >= 1000 else 5.0
+    on = subprocess_one(n_radio, "population", True, d_radio)
+    for undo in ("ber_shortcut", "scalar_ber", "range_table"):
+        off = subprocess_one(n_radio, "population", True, d_radio, (undo,))
+        print(f"  N={n_radio:>5} radio run ({d_radio:g} s): rtf {on['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
+              f"ratio {on['rtf'] / off['rtf']:.2f}")
+    big_n = max(args.robots)
+    joint = subprocess_one(big_n, "population", False, min(2.0, args.duration or 2.0), ("explicit_drive",))
+    explicit = next(r for r in rows if r["n"] == big_n and r["interface"] == "population" and not r["radio"])
+    print(f"  N={big_n:>5} whole run, radio off: explicit drive rtf {explicit['rtf']:.3f}, joint drive "
+          f"{joint['rtf']:.3f}, ratio {explicit['rtf'] / joint['rtf']:.2f}")
     big = [r for r in rows if r["n"] == max(args.robots)]
     no_radio = next(r for r in big if r["interface"] == "population" and not r["radio"])
     with_radio = next(r for r in big if r["radio"])

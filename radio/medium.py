@@ -133,7 +133,7 @@ class Medium:
         if in_table:
             self._table_ids.add(node_id)
 
-    def use_position_table(self, table: Callable[[], np.ndarray]) -> None:
+    def use_position_table(self, table: Callable[[], np.ndarray] | None) -> None:
         """Read the positions of the nodes added ``in_table`` from ``table()`` (row i: node i) in one call.
 
         ``table()[i]`` must equal node i's own position callable at any moment: it is a faster
