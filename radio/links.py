@@ -102,6 +102,11 @@ class KeyedStates:
         return np.array([_box_muller(x, y) for x, y in zip(s1.tolist(), s2.tolist(), strict=True)], float)
 
 
+LINK_CACHE_MAX = 1_000_000
+"""Links whose shadowing is kept once drawn (about 150 MB). Beyond it new links are drawn again each time
+they are used, to the same value: a run of 10,000 nodes has 50 million links, too many to keep."""
+
+
 class Shadowing:
     def __init__(self, seed: int, sigma_db: float, symmetric: bool, board_sigma_db: float = 0.0) -> None:
         self.seed, self.sigma_db, self.symmetric, self.board_sigma_db = seed, sigma_db, symmetric, board_sigma_db
@@ -112,9 +117,12 @@ class Shadowing:
     def link_db(self, source: int, receiver: int) -> float:
         """Static shadowing gain (dB, positive is a stronger signal) on the link."""
         key = (min(source, receiver), max(source, receiver)) if self.symmetric else (source, receiver)
-        if key not in self._links:
-            self._links[key] = self.sigma_db * keyed_normal(self.seed, 1, *key) if self.sigma_db else 0.0
-        return self._links[key]
+        if key in self._links:
+            return self._links[key]
+        value = self.sigma_db * keyed_normal(self.seed, 1, *key) if self.sigma_db else 0.0
+        if len(self._links) < LINK_CACHE_MAX:
+            self._links[key] = value
+        return value
 
     def links_db(self, source: int, receivers: list[int]) -> np.ndarray:
         """``link_db(source, r)`` for every receiver r, the links not drawn yet drawn in one batch."""
@@ -126,10 +134,13 @@ class Shadowing:
             keys = [(source, r) for r in receivers]
         links = self._links
         new = [k for k in keys if k not in links]
-        if new:
-            a, b = np.array(new, np.int64).reshape(-1, 2).T
-            links.update(zip(new, (self.sigma_db * self._keyed.normals(1, a, b)).tolist(), strict=True))
-        return np.array([links[k] for k in keys], float)
+        if not new:
+            return np.array([links[k] for k in keys], float)
+        a, b = np.array(new, np.int64).reshape(-1, 2).T
+        drawn = dict(zip(new, (self.sigma_db * self._keyed.normals(1, a, b)).tolist(), strict=True))
+        if len(links) + len(drawn) <= LINK_CACHE_MAX:
+            links.update(drawn)
+        return np.array([links[k] if k in links else drawn[k] for k in keys], float)
 
     def board_db(self, node: int) -> float:
         """Per-board offset, applied to both the node's transmit power and its receiver."""

@@ -234,3 +234,18 @@ def test_scalar_ber_equals_the_vectorized_annex_e_sum():
     g = np.concatenate([np.linspace(0, 80, 20001), [1e-9, 0.5, 1.0, 3.0]])
     scalar = np.array([phy.oqpsk_ber_scalar(float(x)) for x in g])
     np.testing.assert_allclose(scalar, phy.oqpsk_ber(g), rtol=1e-9, atol=1e-12)
+
+
+def test_link_shadowing_is_the_same_with_and_without_the_cache(monkeypatch):
+    from radio import links
+
+    kept, bounded = links.Shadowing(9, 4.0, True), links.Shadowing(9, 4.0, True)
+    monkeypatch.setattr(links, "LINK_CACHE_MAX", 5)
+    for source in range(6):
+        receivers = [r for r in range(30) if r != source]
+        monkeypatch.setattr(links, "LINK_CACHE_MAX", 10**6)
+        expected = kept.links_db(source, receivers)
+        monkeypatch.setattr(links, "LINK_CACHE_MAX", 5)
+        assert bounded.links_db(source, receivers).tolist() == expected.tolist()
+        assert [bounded.link_db(source, r) for r in receivers] == expected.tolist()
+    assert len(bounded._links) <= 5
