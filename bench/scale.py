@@ -132,6 +132,8 @@ def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float]:
         for i, r in enumerate(world.robots):
             r.drive.command(3.0 - i % 3, 3.0)
         dt, run = world.physics_dt_s, getattr(world, step)
+        for _ in range(3):  # the first steps build Chipmunk's collision tree
+            run(dt)
         start = time.perf_counter()
         for _ in range(steps):
             run(dt)

@@ -40,6 +40,8 @@ class Population:
         spec = self.platform.spec
         self.period_s = period_s or spec.control_period_s
         self.ids = np.array([r.id for r in robots])
+        self.row_of = {int(i): row for row, i in enumerate(self.ids)}
+        self.id_set = set(self.row_of)
         self.drive_rows = np.array([r.drive.index for r in robots])
         self.radii_m = np.zeros(0)
         self.offsets_m = np.asarray(self.platform.proximity_positions_m, float).reshape(-1, 2)
@@ -98,13 +100,17 @@ class Population:
                 true.shape)
         self.last_true = true
         steps = np.floor(true + self.slip).astype(np.int64)
-        inboxes = self.world.inboxes
-        rx = []
-        for robot_id in self.ids:
+        return PopulationObservation(t_s, tick, proximity, floor, steps, self.collect_rx())
+
+    def collect_rx(self) -> tuple[tuple, ...]:
+        """Each robot's received frames since the last tick, emptying the inboxes that have any."""
+        rx: list[tuple] = [()] * len(self.ids)
+        inboxes, row_of = self.world.inboxes, self.row_of
+        for robot_id in self.world.take_filled_inboxes(self.id_set):
             inbox = inboxes[robot_id]
-            rx.append(tuple(inbox))
+            rx[row_of[robot_id]] = tuple(inbox)
             inbox.clear()
-        return PopulationObservation(t_s, tick, proximity, floor, steps, tuple(rx))
+        return tuple(rx)
 
     # --- the tick -----------------------------------------------------------------------
     def _control(self, phase_s: float) -> Iterator[simpy.Event]:

@@ -61,13 +61,17 @@ def ray_distances_m(poses: np.ndarray, radii_m: np.ndarray, offsets_m: np.ndarra
     x, y, h = poses[:, 0], poses[:, 1], poses[:, 2]
     c, s = np.cos(h)[:, None], np.sin(h)[:, None]
     ox, oy = offsets_m[:, 0][None], offsets_m[:, 1][None]
-    origin = np.stack([x[:, None] + c * ox - s * oy, y[:, None] + s * ox + c * oy], axis=-1)  # (N, K, 2)
-    direction = h[:, None] + angles_rad[None]
-    delta = np.stack([range_m * np.cos(direction), range_m * np.sin(direction)], axis=-1)
+    origin = np.empty((n, k, 2))  # (N, K, 2)
+    origin[..., 0], origin[..., 1] = x[:, None] + c * ox - s * oy, y[:, None] + s * ox + c * oy
+    ca, sa = range_m * np.cos(angles_rad)[None], range_m * np.sin(angles_rad)[None]
+    delta = np.empty((n, k, 2))  # the rays' directions by angle addition: two cosines per robot, not per ray
+    delta[..., 0], delta[..., 1] = c * ca - s * sa, s * ca + c * sa
     alpha = np.full((n, k), np.inf)
     reach = range_m + float(np.max(np.hypot(offsets_m[:, 0], offsets_m[:, 1]))) + 2 * float(np.max(radii_m))
     if n > 1:
-        pairs = cKDTree(poses[:, :2]).query_pairs(reach, output_type="ndarray")
+        # an unbalanced tree builds in half the time and finds the same pairs
+        pairs = cKDTree(poses[:, :2], balanced_tree=False, compact_nodes=False).query_pairs(
+            reach, output_type="ndarray")
         if len(pairs):
             i = np.concatenate([pairs[:, 0], pairs[:, 1]])  # each pair both ways: i's rays against j's disc
             j = np.concatenate([pairs[:, 1], pairs[:, 0]])
@@ -77,8 +81,10 @@ def ray_distances_m(poses: np.ndarray, radii_m: np.ndarray, offsets_m: np.ndarra
         starts, ends, radius = walls
         # only robots within reach of a wall's bounding box can see it
         lo, hi = np.minimum(starts, ends) - reach - radius, np.maximum(starts, ends) + reach + radius
-        xy = poses[:, None, :2]
-        near = np.flatnonzero(((xy >= lo[None]) & (xy <= hi[None])).all(axis=2).any(axis=1))
+        close = np.zeros(n, bool)
+        for (x0, y0), (x1, y1) in zip(lo.tolist(), hi.tolist(), strict=True):  # few walls, many robots
+            close |= (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        near = np.flatnonzero(close)
         if len(near):
             hits = ray_capsule_alpha(origin[near].reshape(-1, 2), delta[near].reshape(-1, 2), starts, ends, radius)
             alpha[near] = np.minimum(alpha[near], hits.min(axis=1).reshape(len(near), k))

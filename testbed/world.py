@@ -68,6 +68,7 @@ class World:
         self._odometer_m = np.zeros(8)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
+        self._filled: set[int] = set()
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
@@ -196,6 +197,14 @@ class World:
     def deliver(self, robot_id: int, frame: RxFrame) -> None:
         """Hand a received frame to a robot; its agent sees it at its next tick."""
         self.inboxes[robot_id].append(frame)
+        self._filled.add(robot_id)
+
+    def take_filled_inboxes(self, ids: set[int]) -> list[int]:
+        """The robots among ``ids`` that may have frames waiting (so a population of 10,000 need not
+        look into every inbox), forgotten until a frame arrives again."""
+        filled = sorted(self._filled & ids)  # CPython walks the smaller set
+        self._filled.difference_update(filled)
+        return filled
 
     def poses(self) -> np.ndarray:
         """(N, 3) array of x, y, heading."""
