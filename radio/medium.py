@@ -81,57 +81,72 @@ class Transmission:
     frame: Frame
     start_s: float
     end_s: float
-    power_mw: dict[int, float] = field(default_factory=dict)
+    rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """Receiver rows whose power is at least the cutoff, in the order nodes were added."""
+    power_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Received power at each of ``rows``."""
+    dense_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Received power at every row (0 where not heard), for the signal sums."""
 
 
 @dataclass
-class Reception:
-    tx: Transmission
-    power_mw: float
-    last_s: float
-    log_success: float = 0.0
-    interfered: bool = False
-    min_sinr: float = math.inf
-
-
-@dataclass
-class NodeState:
+class Node:
     position: Callable[[], tuple[float, float, float]]
     tx_power_dbm: float
-    signals: dict[int, float] = field(default_factory=dict)  # tx_id -> received mW
-    transmitting: bool = False
-    locked: Reception | None = None
+
+
+ROW_FIELDS = {"transmitting": bool, "locked_tx": np.int64, "power_mw": float, "last_s": float, "start_s": float,
+              "psdu": np.int64, "log_success": float, "interfered": bool, "min_sinr": float}
+"""Each node's reception state, a row per node: the frame it is locked onto (-1: none), that frame's power
+and start, the end of the last SINR segment accounted, the log of its success so far, whether interference
+lifted the floor, and the lowest SINR seen."""
 
 
 class Medium:
     def __init__(self, env: simpy.Environment, config: RadioConfig, shadowing: Shadowing,
                  errors: np.random.Generator, fading: np.random.Generator,
                  on_fate: Callable[[Frame, int, str, float, float], None],
-                 on_frame: Callable[[int, Frame, float, float], None]) -> None:
+                 on_frame: Callable[[int, Frame, float, float], None],
+                 on_fates: Callable[[Frame, list[int], str], None] | None = None) -> None:
         """``on_fate(frame, receiver, fate, rssi_dbm, sinr_db)`` records a frame lost on the air;
-        ``on_frame(receiver, frame, rssi_dbm, sinr_db)`` hands over a frame that arrived intact."""
+        ``on_frame(receiver, frame, rssi_dbm, sinr_db)`` hands over a frame that arrived intact;
+        ``on_fates(frame, receivers, fate)``, if given, counts many losses at once: then ``on_fate`` is
+        called only while ``ordered`` is true (when every loss must be logged, in order)."""
         self.env, self.config, self.shadowing = env, config, shadowing
         self.errors, self.fading = errors, fading
-        self.on_fate, self.on_frame = on_fate, on_frame
-        self.nodes: dict[int, NodeState] = {}
+        self.on_fate, self.on_frame, self.on_fates = on_fate, on_frame, on_fates
+        self.ordered = on_fates is None
+        self.nodes: dict[int, Node] = {}
         self.noise_mw = float(phy.db_to_mw(phy.thermal_noise_dbm(config.noise_figure_db)))
         self.cutoff_mw = float(phy.db_to_mw(config.cutoff_dbm))
         self._next_tx = 0
         self.active: dict[int, Transmission] = {}
-        self._order: list[int] = []  # node ids in the order they were added
+        self._order: list[int] = []  # node ids in the order they were added; row k is the k-th
+        self.row_of: dict[int, int] = {}
         self._table_ids: set[int] = set()
         self._position_table: Callable[[], np.ndarray] | None = None
         self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool))
+        self.rows = {name: np.zeros(0, kind) for name, kind in ROW_FIELDS.items()}
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
                  in_table: bool = False) -> None:
         """``in_table``: the node's position is also row ``node_id`` of the position table (see below)."""
         if node_id in self.nodes:
             raise ValueError(f"radio node {node_id} exists already")
-        self.nodes[node_id] = NodeState(position, tx_power_dbm)
+        self.nodes[node_id] = Node(position, tx_power_dbm)
+        self.row_of[node_id] = len(self._order)
         self._order.append(node_id)
         if in_table:
             self._table_ids.add(node_id)
+        for tx in self.active.values():  # a node added while frames are on the air does not hear them
+            tx.dense_mw = np.append(tx.dense_mw, 0.0)
+        if len(self._order) > len(self.rows["locked_tx"]):  # grow by doubling
+            grown = {name: np.zeros(max(8, 2 * len(a)), a.dtype) for name, a in self.rows.items()}
+            for name, a in self.rows.items():
+                grown[name][:len(a)] = a
+            grown["locked_tx"][len(self.rows["locked_tx"]):] = -1
+            grown["min_sinr"][len(self.rows["min_sinr"]):] = math.inf
+            self.rows = grown
 
     def use_position_table(self, table: Callable[[], np.ndarray] | None) -> None:
         """Read the positions of the nodes added ``in_table`` from ``table()`` (row i: node i) in one call.
@@ -141,7 +156,7 @@ class Medium:
         self._position_table = table
 
     def _node_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Node ids in the order added, and whether each is in the position table."""
+        """Node ids by row, and whether each is in the position table."""
         ids, _ = self._arrays
         if len(ids) != len(self._order):
             ids = np.array(self._order, np.int64)
@@ -177,19 +192,10 @@ class Medium:
             where = self._position_table()[ids]
         else:
             where = self.positions(ids)
-        sx, sy, sz = where[ids == source][0]
+        sx, sy, sz = where[self.row_of[source]]
         d = distances_m(where, sx, sy, sz)
         keep = (d <= self.cutoff_range_m(source)) & (ids != source)
         return ids[keep].tolist(), d[keep]
-
-    # --- sensing -------------------------------------------------------------------
-    def energy_dbm(self, node_id: int) -> float:
-        """Energy in the channel at a node: noise plus every signal it hears."""
-        return float(phy.mw_to_db(self.noise_mw + sum(self.nodes[node_id].signals.values())))
-
-    def channel_clear(self, node_id: int) -> bool:
-        """Energy-detection CCA (mode 1)."""
-        return self.energy_dbm(node_id) < self.config.cca_threshold_dbm
 
     def received_power_dbm(self, source: int, receivers: list[int], d_m: np.ndarray | None = None) -> np.ndarray:
         """At each receiver; ``d_m``: their distances, if known already."""
@@ -197,8 +203,7 @@ class Medium:
         if d_m is None:
             where = self.positions(np.array([*receivers, source], np.int64))
             d_m = distances_m(where[:-1], *where[-1])
-        d = d_m
-        power = src.tx_power_dbm - phy.path_loss_db(d, c.path_loss_exponent, c.reference_loss_db,
+        power = src.tx_power_dbm - phy.path_loss_db(d_m, c.path_loss_exponent, c.reference_loss_db,
                                                      c.reference_distance_m)
         board = self.shadowing.board_db(source)
         boards = (np.array([self.shadowing.board_db(r) for r in receivers]) if self.shadowing.board_sigma_db
@@ -208,100 +213,161 @@ class Medium:
             power += c.fading_sigma_db * self.fading.standard_normal(len(receivers))
         return power
 
+    # --- sensing -------------------------------------------------------------------
+    def _signal_mw(self, rows: np.ndarray, exclude_locked: bool = False) -> np.ndarray:
+        """Sum of the signals each row hears, in the order the transmissions started (optionally not
+        counting the one it is locked onto)."""
+        total = np.zeros(len(rows))
+        locked = self.rows["locked_tx"][rows] if exclude_locked else None
+        for tx in self.active.values():
+            heard = tx.dense_mw[rows]
+            total += np.where(locked == tx.tx_id, 0.0, heard) if exclude_locked else heard
+        return total
+
+    def energy_dbm(self, node_id: int) -> float:
+        """Energy in the channel at a node: noise plus every signal it hears."""
+        row = self.row_of[node_id]
+        signals = 0
+        for tx in self.active.values():
+            if tx.dense_mw[row]:
+                signals += float(tx.dense_mw[row])
+        return float(phy.mw_to_db(self.noise_mw + signals))
+
+    def channel_clear(self, node_id: int) -> bool:
+        """Energy-detection CCA (mode 1)."""
+        return self.energy_dbm(node_id) < self.config.cca_threshold_dbm
+
     # --- transmitting ----------------------------------------------------------------
     def transmit(self, frame: Frame) -> Iterator[simpy.Event]:
         """Put ``frame`` on the air for its duration (a SimPy sub-process of the sender's MAC)."""
         now = self.env.now
         tx = Transmission(self._next_tx, frame, now, now + phy.airtime_s(frame.psdu))
         self._next_tx += 1
-        sender = self.nodes[frame.source]
-        if sender.locked is not None:  # half duplex: transmitting ends the reception under way
-            self._fate(sender.locked, frame.source, "busy")
-            sender.locked = None
-        sender.transmitting = True
+        r = self.rows
+        sender = self.row_of[frame.source]
+        if r["locked_tx"][sender] >= 0:  # half duplex: transmitting ends the reception under way
+            self._report_lost(np.array([sender]), "busy")
+        r["transmitting"][sender] = True
         others, d_m = self.in_range(frame.source)
+        tx.dense_mw = np.zeros(len(self._order))
         if others:
-            powers_mw = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m)).tolist()
-            for receiver, p_mw in zip(others, powers_mw, strict=True):
-                if p_mw >= self.cutoff_mw:
-                    tx.power_mw[receiver] = p_mw
-                    self._signal_starts(receiver, tx, p_mw)
+            power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m))
+            heard = power >= self.cutoff_mw
+            tx.rows = np.array([self.row_of[i] for i in others], np.int64)[heard]
+            tx.power_mw = power[heard]
+            if len(tx.rows):
+                self._signals_start(tx)
+                tx.dense_mw[tx.rows] = tx.power_mw
         self.active[tx.tx_id] = tx
         yield self.env.timeout(tx.end_s - now)
         self._end(tx)
 
-    def _signal_starts(self, receiver: int, tx: Transmission, p_mw: float) -> None:
-        node = self.nodes[receiver]
-        self._close_segment(node)
-        interference = sum(node.signals.values())
-        node.signals[tx.tx_id] = p_mw
-        sinr_db = 10 * math.log10(p_mw / (self.noise_mw + interference))
-        rssi = round(10 * math.log10(p_mw))
-        if node.transmitting:
-            self.on_fate(tx.frame, receiver, "busy", rssi, sinr_db)
-            return
-        if node.locked is not None:
-            locked = node.locked
-            take_over = self.config.capture and (
-                10 * math.log10(p_mw / locked.power_mw) >= self.config.capture_threshold_db)
-            if not take_over:
-                self.on_fate(tx.frame, receiver, "busy", rssi, sinr_db)
-                return
-            self._fate(locked, receiver, "collision")
-            node.locked = None
-            interference = sum(v for k, v in node.signals.items() if k != tx.tx_id)
-            sinr_db = 10 * math.log10(p_mw / (self.noise_mw + interference))
-        if sinr_db >= self.config.sync_threshold_db:
-            node.locked = Reception(tx, p_mw, self.env.now,
-                                    interfered=interference > INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+    def _signals_start(self, tx: Transmission) -> None:
+        """``tx`` reaches its receivers: each one is busy, locks onto it, or loses it at once."""
+        r, rows, p = self.rows, tx.rows, tx.power_mw
+        self._close_segments(rows)
+        interference = self._signal_mw(rows)
+        floor = INTERFERENCE_FLOOR_FACTOR * self.noise_mw
+        sinr_db = 10 * np.log10(p / (self.noise_mw + interference))
+        transmitting = r["transmitting"][rows]
+        locked = (r["locked_tx"][rows] >= 0) & ~transmitting
+        take = np.zeros(len(rows), bool)
+        if self.config.capture:
+            take = locked & (10 * np.log10(p / np.where(locked, r["power_mw"][rows], 1.0))
+                             >= self.config.capture_threshold_db)
+        idle = ~transmitting & (~locked | take)
+        lock = idle & (sinr_db >= self.config.sync_threshold_db)
+        lost = idle & ~lock
+        fate = np.full(len(rows), "", object)
+        fate[transmitting | (locked & ~take)] = "busy"
+        fate[lost] = np.where(interference[lost] > floor, "collision", "noise")
+        if self.ordered:
+            rssi = np.round(10 * np.log10(p)).astype(int).tolist()
+            for k in np.flatnonzero((fate != "") | take).tolist():
+                if take[k]:
+                    self._report_lost(rows[k:k + 1], "collision")
+                if fate[k]:
+                    self.on_fate(tx.frame, self._order[rows[k]], fate[k], rssi[k], float(sinr_db[k]))
         else:
-            fate = "collision" if interference > INTERFERENCE_FLOOR_FACTOR * self.noise_mw else "noise"
-            self.on_fate(tx.frame, receiver, fate, rssi, sinr_db)
+            if take.any():
+                self._report_lost(rows[take], "collision")
+            for name in ("busy", "collision", "noise"):
+                which = rows[fate == name]
+                if len(which):
+                    self.on_fates(tx.frame, [self._order[k] for k in which.tolist()], name)
+        new = rows[lock]
+        r["locked_tx"][new], r["power_mw"][new] = tx.tx_id, p[lock]
+        r["last_s"][new] = r["start_s"][new] = self.env.now
+        r["psdu"][new], r["log_success"][new] = tx.frame.psdu, 0.0
+        r["interfered"][new], r["min_sinr"][new] = interference[lock] > floor, math.inf
 
-    def _close_segment(self, node: NodeState) -> None:
-        """Account for the locked frame's bits since the last change of interference."""
-        rec = node.locked
-        if rec is None:
+    def _close_segments(self, rows: np.ndarray) -> None:
+        """Account for each locked row's bits since the last change of its interference."""
+        r, now = self.rows, self.env.now
+        rows = rows[r["locked_tx"][rows] >= 0]
+        if not len(rows):
             return
-        now = self.env.now
-        start = max(rec.last_s, rec.tx.start_s + PREAMBLE_S)
-        if now > start:
-            interference = sum(v for k, v in node.signals.items() if k != rec.tx.tx_id)
-            if interference > INTERFERENCE_FLOOR_FACTOR * self.noise_mw:
-                rec.interfered = True
-            sinr = rec.power_mw / (self.noise_mw + interference)
-            rec.min_sinr = min(rec.min_sinr, sinr)
-            bits = (now - start) / BIT_S
-            rec.log_success += self._log_success(sinr, bits, rec.tx.frame.psdu)
-        rec.last_s = max(rec.last_s, now)
+        start = np.maximum(r["last_s"][rows], r["start_s"][rows] + PREAMBLE_S)
+        due = now > start
+        if due.any():
+            seg = rows[due]
+            interference = self._signal_mw(seg, exclude_locked=True)
+            r["interfered"][seg] |= interference > INTERFERENCE_FLOOR_FACTOR * self.noise_mw
+            sinr = r["power_mw"][seg] / (self.noise_mw + interference)
+            r["min_sinr"][seg] = np.minimum(r["min_sinr"][seg], sinr)
+            bits = (now - start[due]) / BIT_S
+            r["log_success"][seg] += self._log_success(sinr, bits, r["psdu"][seg])
+        r["last_s"][rows] = np.maximum(r["last_s"][rows], now)
 
-    def _log_success(self, sinr_linear: float, bits: float, psdu: int) -> float:
+    def _log_success(self, sinr_linear: np.ndarray, bits: np.ndarray, psdu: np.ndarray) -> np.ndarray:
         if self.config.error_model == "cc2420":
             total_bits = (phy.SHR_PHR_BYTES - phy.PREAMBLE_BYTES + psdu) * 8
-            prr = float(phy.cc2420_prr(10 * math.log10(sinr_linear)))
-            return -math.inf if prr <= 0 else (bits / total_bits) * math.log(prr)
-        if sinr_linear > BER_UNDERFLOW_SINR:  # every term of annex E's sum underflows: BER is exactly 0
-            return 0.0
-        ber = phy.oqpsk_ber_scalar(sinr_linear)
-        return -math.inf if ber >= 1 else bits * math.log1p(-ber)
+            prr = phy.cc2420_prr(10 * np.log10(sinr_linear))
+            with np.errstate(divide="ignore"):
+                return np.where(prr <= 0, -math.inf, (bits / total_bits) * np.log(prr))
+        out = np.zeros(len(sinr_linear))
+        low = sinr_linear <= BER_UNDERFLOW_SINR  # above it every term of annex E's sum underflows: BER is 0
+        if low.any():
+            ber = phy.oqpsk_ber(sinr_linear[low])
+            with np.errstate(divide="ignore"):
+                out[low] = np.where(ber >= 1, -math.inf, bits[low] * np.log1p(-ber))
+        return out
 
     def _end(self, tx: Transmission) -> None:
+        r, rows = self.rows, tx.rows
+        self._close_segments(rows)  # with tx still among the signals, as the reference closes them
         del self.active[tx.tx_id]
-        self.nodes[tx.frame.source].transmitting = False
-        for receiver in tx.power_mw:
-            node = self.nodes[receiver]
-            self._close_segment(node)
-            del node.signals[tx.tx_id]
-            if node.locked is not None and node.locked.tx is tx:
-                rec, node.locked = node.locked, None
-                success = math.exp(rec.log_success)
-                if self.errors.random() < success:
-                    sinr = rec.min_sinr if rec.min_sinr < math.inf else rec.power_mw / self.noise_mw
-                    self.on_frame(receiver, tx.frame, round(10 * math.log10(rec.power_mw)), 10 * math.log10(sinr))
-                else:
-                    self._fate(rec, receiver, "collision" if rec.interfered else "noise")
+        r["transmitting"][self.row_of[tx.frame.source]] = False
+        mine = rows[r["locked_tx"][rows] == tx.tx_id]
+        if not len(mine):
+            return
+        ok = self.errors.random(len(mine)) < np.exp(r["log_success"][mine])
+        power = r["power_mw"][mine]
+        sinr = np.where(r["min_sinr"][mine] < math.inf, r["min_sinr"][mine], power / self.noise_mw)
+        rssi = np.round(10 * np.log10(power)).astype(int).tolist()
+        sinr_db = (10 * np.log10(sinr)).tolist()
+        fates = np.where(r["interfered"][mine], "collision", "noise")
+        r["locked_tx"][mine] = -1
+        failed = []
+        for k, row in enumerate(mine.tolist()):
+            if ok[k]:
+                self.on_frame(self._order[row], tx.frame, rssi[k], sinr_db[k])
+            elif self.ordered:
+                self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
+            else:
+                failed.append(k)
+        if failed:
+            for name in ("collision", "noise"):
+                which = [self._order[int(mine[k])] for k in failed if fates[k] == name]
+                if which:
+                    self.on_fates(tx.frame, which, name)
 
-    def _fate(self, rec: Reception, receiver: int, fate: str) -> None:
-        rssi = round(10 * math.log10(rec.power_mw))
-        sinr = rec.min_sinr if rec.min_sinr < math.inf else rec.power_mw / self.noise_mw
-        self.on_fate(rec.tx.frame, receiver, fate, rssi, 10 * math.log10(sinr))
+    def _report_lost(self, rows: np.ndarray, fate: str) -> None:
+        """The receptions under way at ``rows`` end, lost (``fate``), each of its own frame."""
+        r = self.rows
+        for row in rows.tolist():
+            tx = self.active[int(r["locked_tx"][row])]
+            r["locked_tx"][row] = -1
+            power = float(r["power_mw"][row])
+            sinr = float(r["min_sinr"][row]) if r["min_sinr"][row] < math.inf else power / self.noise_mw
+            self.on_fate(tx.frame, self._order[row], fate, round(10 * math.log10(power)), 10 * math.log10(sinr))

@@ -19,6 +19,9 @@ from radio.config import RadioConfig
 from radio.links import Shadowing
 from radio.mac import BROADCAST, Mac
 from radio.medium import Frame, Medium
+from radio.reference_medium import ReferenceMedium
+
+MEDIUMS = {"array": Medium, "reference": ReferenceMedium}
 
 MESSAGE_COLUMNS = ("t_s", "frame", "attempt", "kind", "source", "destination", "receiver", "payload_bytes",
                    "fate", "rssi_dbm", "sinr_db")
@@ -34,20 +37,35 @@ class NodeCounters:
     """Application frames handed to the radio."""
     received: int = 0
     """Data frames delivered to the host (duplicates excluded)."""
-    fates: Counter = field(default_factory=Counter)
-    """Fates of frames at this node as receiver, and sender-side fates of its own frames."""
+    counted: Counter = field(default_factory=Counter)
+    """Fates counted one by one (see ``fates``)."""
+    row: int = 0
+    lost: dict[str, np.ndarray] = field(default_factory=dict)
+    """The network's counts of data frames lost on the air, by fate, a row per node (counted in bulk)."""
+
+    @property
+    def fates(self) -> Counter:
+        """Fates of frames at this node as receiver, and sender-side fates of its own frames."""
+        out = Counter(self.counted)
+        for fate, counts in self.lost.items():
+            if counts[self.row]:
+                out[fate] += int(counts[self.row])
+        return out
 
 
 class RadioNetwork:
     def __init__(self, env: simpy.Environment, config: RadioConfig, stream: Callable[[str], np.random.Generator],
-                 record: bool = False) -> None:
-        """``stream(name)`` returns the named random generator (the kernel's ``Streams.get``)."""
+                 record: bool = False, medium: str = "array") -> None:
+        """``stream(name)`` returns the named random generator (the kernel's ``Streams.get``); ``medium``:
+        ``array`` (``radio.medium.Medium``) or ``reference`` (the same model receiver by receiver)."""
         self.env, self.config, self.stream = env, config, stream
         link_seed = int(stream("radio/shadowing").integers(0, 2**63))
         self.shadowing = Shadowing(link_seed, config.shadowing_sigma_db, config.shadowing_symmetric,
                                    config.board_sigma_db)
-        self.medium = Medium(env, config, self.shadowing, stream("radio/errors"), stream("radio/fading"),
-                             self._on_medium_fate, self._on_frame)
+        self.medium = MEDIUMS[medium](env, config, self.shadowing, stream("radio/errors"), stream("radio/fading"),
+                                      self._on_medium_fate, self._on_frame, self._on_medium_fates)
+        self.medium.ordered = record  # every loss logged, in order; else counted in bulk
+        self._lost: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64) for fate in ("busy", "collision", "noise")}
         self.host = stream("radio/host")
         self.macs: dict[int, Mac] = {}
         self.counters: dict[int, NodeCounters] = {}
@@ -68,7 +86,11 @@ class RadioNetwork:
         where = position if callable(position) else (lambda p=tuple(position): p)
         self.medium.add_node(node_id, where, cfg.tx_power_dbm, in_table)
         self.node_config[node_id] = cfg
-        self.counters[node_id] = NodeCounters()
+        row = self.medium.row_of[node_id]
+        if row >= len(self._lost["busy"]):
+            for fate, counts in self._lost.items():
+                self._lost[fate] = np.concatenate([counts, np.zeros_like(counts)])
+        self.counters[node_id] = NodeCounters(row=row, lost=self._lost)
         self.enabled[node_id] = True
         self.macs[node_id] = Mac(self.env, self.medium, node_id, cfg, self.stream(f"radio/backoff/{node_id}"),
                                  self._on_sender_fate)
@@ -110,15 +132,27 @@ class RadioNetwork:
                                   "" if sinr_db is None else round(sinr_db, 3)))
 
     def _on_sender_fate(self, frame: Frame, receiver: int, fate: str) -> None:
-        self.counters[frame.source].fates[fate] += 1
+        self.counters[frame.source].counted[fate] += 1
         self._log(frame, receiver, fate, None, None)
 
     def _on_medium_fate(self, frame: Frame, receiver: int, fate: str, rssi_dbm: float, sinr_db: float) -> None:
         """A frame lost on the air at ``receiver`` (noise, collision, busy)."""
         if frame.destination in (BROADCAST, receiver):  # only addressed receivers have a fate
             if frame.kind == "data":
-                self.counters[receiver].fates[fate] += 1
+                self.counters[receiver].counted[fate] += 1
             self._log(frame, receiver, fate, rssi_dbm, sinr_db)
+
+    def _on_medium_fates(self, frame: Frame, receivers: list[int], fate: str) -> None:
+        """Frames lost on the air at many receivers, counted in bulk (not logged: the medium calls
+        ``_on_medium_fate`` one by one while messages are recorded)."""
+        if frame.destination != BROADCAST:
+            receivers = [r for r in receivers if r == frame.destination]
+            if not receivers:
+                return
+        self.fates[(frame.kind, fate)] += len(receivers)
+        if frame.kind == "data":
+            row_of = self.medium.row_of
+            self._lost[fate][[row_of[r] for r in receivers]] += 1
 
     def _on_frame(self, receiver: int, frame: Frame, rssi_dbm: float, sinr_db: float) -> None:
         """``frame`` arrived intact at ``receiver``'s radio: decide its final fate there."""
@@ -147,5 +181,5 @@ class RadioNetwork:
         self.on_receive(receiver, frame.payload, frame.source, float(rssi_dbm), self.env.now)
 
     def _final(self, frame: Frame, receiver: int, fate: str, rssi_dbm: float, sinr_db: float) -> None:
-        self.counters[receiver].fates[fate] += 1
+        self.counters[receiver].counted[fate] += 1
         self._log(frame, receiver, fate, rssi_dbm, sinr_db)

@@ -1,0 +1,94 @@
+"""The array medium against the reference medium (one receiver at a time): the same fates, bit for bit."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import simpy
+
+from radio.config import RadioConfig
+from radio.mac import BROADCAST
+from radio.network import RadioNetwork
+from testbed.rng import Streams
+
+
+def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: bool, seed: int = 3,
+            unicast: bool = False, duration_s: float = 1.0):
+    """``n`` nodes on a square, each sending 20-byte frames at random times, some to a neighbour."""
+    env = simpy.Environment()
+    net = RadioNetwork(env, config, Streams(seed).get, record=record, medium=medium)
+    rng = np.random.default_rng(seed)
+    positions = np.column_stack([rng.uniform(0, area_m, (n, 2)), np.full(n, 0.05)])
+    for i, p in enumerate(positions):
+        net.add_node(i, tuple(p))
+    received = []
+    net.on_receive = lambda node, payload, source, rssi, t: received.append((node, source, rssi, round(t, 9)))
+    sends = sorted((float(t), int(i)) for t, i in zip(rng.uniform(0, duration_s, 12 * n), rng.integers(0, n, 12 * n),
+                                                      strict=True))
+
+    def sender():
+        for t, i in sends:
+            yield env.timeout(t - env.now)
+            destination = (i + 1) % n if unicast and i % 2 else BROADCAST
+            net.send(i, bytes(20), destination)
+    env.process(sender())
+    env.run(duration_s + 0.1)
+    fates = {i: dict(net.counters[i].fates) for i in range(n)}
+    return net.messages, fates, received, dict(net.fates)
+
+
+CASES = {
+    "table_storm": (RadioConfig(), 12, 1.5, {}),
+    "unicast_acks": (RadioConfig(mac="csma"), 10, 2.0, {"unicast": True}),
+    "capture": (RadioConfig(capture=True, shadowing_sigma_db=6.0), 14, 3.0, {}),
+    "cc2420_curve": (RadioConfig(error_model="cc2420", tx_power_dbm=-25.0), 12, 25.0, {}),
+    "spread_low_power_fading_boards": (RadioConfig(tx_power_dbm=-25.0, fading_sigma_db=3.0, board_sigma_db=2.0),
+                                       40, 60.0, {}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_array_medium_gives_the_reference_fates(case):
+    config, n, area, extra = CASES[case]
+    reference = traffic("reference", config, n, area, record=True, **extra)
+    array = traffic("array", config, n, area, record=True, **extra)
+    assert array == reference
+    messages, fates, received, _ = reference
+    kinds = {m[8] for m in messages}
+    assert len(received) > 20 and {"received", "noise"} <= kinds or {"received", "collision"} <= kinds
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_counting_in_bulk_gives_the_counts_of_logging_one_by_one(case):
+    config, n, area, extra = CASES[case]
+    logged = traffic("array", config, n, area, record=True, **extra)
+    bulk = traffic("array", config, n, area, record=False, **extra)
+    assert bulk[1:] == logged[1:] and bulk[0] == []
+
+
+def test_the_cases_exercise_every_fate_on_the_air():
+    seen = set()
+    for case in CASES.values():
+        config, n, area, extra = case
+        seen |= {m[8] for m in traffic("array", config, n, area, record=True, **extra)[0]}
+    assert {"received", "busy", "collision", "noise"} <= seen
+
+
+def test_a_node_added_while_frames_are_on_the_air_hears_only_later_ones():
+    env = simpy.Environment()
+    net = RadioNetwork(env, replace(RadioConfig(), shadowing_sigma_db=0.0), Streams(1).get, record=True)
+    net.add_node(0, (0.0, 0.0, 0.05))
+    net.add_node(1, (0.5, 0.0, 0.05))
+    heard = []
+    net.on_receive = lambda node, payload, source, rssi, t: heard.append((node, payload))
+
+    def script():
+        net.send(0, b"first")
+        while not net.medium.active:
+            yield env.timeout(1e-4)
+        net.add_node(2, (0.0, 0.5, 0.05))  # while the first frame is on the air
+        yield env.timeout(0.1)
+        net.send(0, b"second")
+    env.process(script())
+    env.run(0.3)
+    assert (1, b"first") in heard and (2, b"first") not in heard and (2, b"second") in heard
