@@ -53,9 +53,9 @@ def test_array_medium_gives_the_reference_fates(case):
     reference = traffic("reference", config, n, area, record=True, **extra)
     array = traffic("array", config, n, area, record=True, **extra)
     assert array == reference
-    messages, fates, received, _ = reference
+    messages, _, received, _ = reference
     kinds = {m[8] for m in messages}
-    assert len(received) > 20 and {"received", "noise"} <= kinds or {"received", "collision"} <= kinds
+    assert len(received) > 20 and "received" in kinds and kinds & {"noise", "collision"}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
