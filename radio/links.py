@@ -96,51 +96,32 @@ class KeyedStates:
         return out[0], out[1]
 
     def normals(self, tag: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """``keyed_normal(seed, tag, a[i], b[i])`` for every i (the same floats: math's log and cos,
-        not numpy's, which differ in the last bit for about 0.2 % of values on AVX-512 machines)."""
+        """``keyed_normal(seed, tag, a[i], b[i])`` for every i, in numpy: to the last bit for most values;
+        numpy's log and cos differ from math's in the last bit for about 0.2 % of them (AVX-512)."""
         s1, s2 = self.states(tag, a, b)
-        return np.array([_box_muller(x, y) for x, y in zip(s1.tolist(), s2.tolist(), strict=True)], float)
-
-
-LINK_CACHE_MAX = 1_000_000
-"""Links whose shadowing is kept once drawn (about 150 MB). Beyond it new links are drawn again each time
-they are used, to the same value: a run of 10,000 nodes has 50 million links, too many to keep."""
+        u1 = (s1.astype(float) + 1) / 4294967297.0
+        u2 = s2.astype(float) / 4294967296.0
+        return np.sqrt(-2.0 * np.log(u1)) * np.cos(math.tau * u2)
 
 
 class Shadowing:
     def __init__(self, seed: int, sigma_db: float, symmetric: bool, board_sigma_db: float = 0.0) -> None:
         self.seed, self.sigma_db, self.symmetric, self.board_sigma_db = seed, sigma_db, symmetric, board_sigma_db
-        self._links: dict[tuple[int, int], float] = {}
         self._boards: dict[int, float] = {}
         self._keyed = KeyedStates(seed)
 
     def link_db(self, source: int, receiver: int) -> float:
         """Static shadowing gain (dB, positive is a stronger signal) on the link."""
-        key = (min(source, receiver), max(source, receiver)) if self.symmetric else (source, receiver)
-        if key in self._links:
-            return self._links[key]
-        value = self.sigma_db * keyed_normal(self.seed, 1, *key) if self.sigma_db else 0.0
-        if len(self._links) < LINK_CACHE_MAX:
-            self._links[key] = value
-        return value
+        return float(self.links_db(source, [receiver])[0])
 
     def links_db(self, source: int, receivers: list[int]) -> np.ndarray:
-        """``link_db(source, r)`` for every receiver r, the links not drawn yet drawn in one batch."""
+        """``link_db(source, r)`` for every receiver r, drawn in one batch (nothing is kept: at 10,000
+        nodes there are 50 million links)."""
         if not self.sigma_db:
             return np.zeros(len(receivers))
-        if self.symmetric:
-            keys = [(source, r) if source < r else (r, source) for r in receivers]
-        else:
-            keys = [(source, r) for r in receivers]
-        links = self._links
-        new = [k for k in keys if k not in links]
-        if not new:
-            return np.array([links[k] for k in keys], float)
-        a, b = np.array(new, np.int64).reshape(-1, 2).T
-        drawn = dict(zip(new, (self.sigma_db * self._keyed.normals(1, a, b)).tolist(), strict=True))
-        if len(links) + len(drawn) <= LINK_CACHE_MAX:
-            links.update(drawn)
-        return np.array([links[k] if k in links else drawn[k] for k in keys], float)
+        r = np.asarray(receivers, np.int64)
+        a, b = (np.minimum(r, source), np.maximum(r, source)) if self.symmetric else (np.full(len(r), source), r)
+        return self.sigma_db * self._keyed.normals(1, a, b)
 
     def board_db(self, node: int) -> float:
         """Per-board offset, applied to both the node's transmit power and its receiver."""

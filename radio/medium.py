@@ -95,6 +95,11 @@ class Node:
     tx_power_dbm: float
 
 
+LINK_ROWS_MAX = 2048
+"""Up to this many nodes, each sender's shadowing to every node is drawn once and kept (32 MB at most);
+beyond it each transmission draws its links again (the same values; at 10,000 nodes the table would take
+800 MB)."""
+
 ROW_FIELDS = {"transmitting": bool, "locked_tx": np.int64, "power_mw": float, "last_s": float, "start_s": float,
               "psdu": np.int64, "log_success": float, "interfered": bool, "min_sinr": float}
 """Each node's reception state, a row per node: the frame it is locked onto (-1: none), that frame's power
@@ -127,6 +132,7 @@ class Medium:
         self._position_table: Callable[[], np.ndarray] | None = None
         self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool))
         self.rows = {name: np.zeros(0, kind) for name, kind in ROW_FIELDS.items()}
+        self._link_rows: dict[int, np.ndarray] = {}
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
                  in_table: bool = False) -> None:
@@ -185,9 +191,13 @@ class Medium:
     def in_range(self, source: int) -> tuple[list[int], np.ndarray]:
         """The other nodes within ``cutoff_range_m`` of ``source``, in the order they were added, and
         their distances (m)."""
+        rows, d = self._rows_in_range(source)
+        return [self._order[k] for k in rows.tolist()], d
+
+    def _rows_in_range(self, source: int) -> tuple[np.ndarray, np.ndarray]:
         ids, in_table = self._node_arrays()
         if len(ids) < 2:
-            return [], np.zeros(0)
+            return np.zeros(0, np.int64), np.zeros(0)
         if self._position_table is not None and in_table.all():  # the fast path: one table read
             where = self._position_table()[ids]
         else:
@@ -195,10 +205,11 @@ class Medium:
         sx, sy, sz = where[self.row_of[source]]
         d = distances_m(where, sx, sy, sz)
         keep = (d <= self.cutoff_range_m(source)) & (ids != source)
-        return ids[keep].tolist(), d[keep]
+        return np.flatnonzero(keep), d[keep]
 
-    def received_power_dbm(self, source: int, receivers: list[int], d_m: np.ndarray | None = None) -> np.ndarray:
-        """At each receiver; ``d_m``: their distances, if known already."""
+    def received_power_dbm(self, source: int, receivers: list[int], d_m: np.ndarray | None = None,
+                           rows: np.ndarray | None = None) -> np.ndarray:
+        """At each receiver; ``d_m`` and ``rows``: their distances and rows, if known already."""
         c, src = self.config, self.nodes[source]
         if d_m is None:
             where = self.positions(np.array([*receivers, source], np.int64))
@@ -208,10 +219,20 @@ class Medium:
         board = self.shadowing.board_db(source)
         boards = (np.array([self.shadowing.board_db(r) for r in receivers]) if self.shadowing.board_sigma_db
                   else np.zeros(len(receivers)))
-        power += self.shadowing.links_db(source, receivers) + board + boards
+        power += self._links_db(source, receivers, rows) + board + boards
         if c.fading_sigma_db > 0:
             power += c.fading_sigma_db * self.fading.standard_normal(len(receivers))
         return power
+
+    def _links_db(self, source: int, receivers: list[int], rows: np.ndarray | None) -> np.ndarray:
+        if len(self._order) > LINK_ROWS_MAX or not self.shadowing.sigma_db:
+            return self.shadowing.links_db(source, receivers)
+        kept = self._link_rows.get(source)
+        if kept is None or len(kept) != len(self._order):
+            kept = self._link_rows[source] = self.shadowing.links_db(source, self._order)
+        if rows is None:
+            rows = np.array([self.row_of[r] for r in receivers], np.int64)
+        return kept[rows]
 
     # --- sensing -------------------------------------------------------------------
     def _signal_mw(self, rows: np.ndarray, exclude_locked: bool = False) -> np.ndarray:
@@ -248,12 +269,13 @@ class Medium:
         if r["locked_tx"][sender] >= 0:  # half duplex: transmitting ends the reception under way
             self._report_lost(np.array([sender]), "busy")
         r["transmitting"][sender] = True
-        others, d_m = self.in_range(frame.source)
+        rows, d_m = self._rows_in_range(frame.source)
         tx.dense_mw = np.zeros(len(self._order))
-        if others:
-            power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m))
+        if len(rows):
+            others = [self._order[k] for k in rows.tolist()]
+            power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
             heard = power >= self.cutoff_mw
-            tx.rows = np.array([self.row_of[i] for i in others], np.int64)[heard]
+            tx.rows = rows[heard]
             tx.power_mw = power[heard]
             if len(tx.rows):
                 self._signals_start(tx)

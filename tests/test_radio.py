@@ -196,8 +196,13 @@ def test_batched_link_draws_equal_seed_sequence_draws():
 
     for seed in (0, 7, 2**40 + 3, 2**63 - 1):
         a, b = np.array([0, 1, 9999, 65535, 3]), np.array([3, 4, 10000, 1, 2**32 + 5])
-        batch = KeyedStates(seed).normals(1, a, b)
-        assert batch.tolist() == [keyed_normal(seed, 1, int(x), int(y)) for x, y in zip(a, b, strict=True)]
+        states = KeyedStates(seed).states(1, a, b)
+        expected = [np.random.SeedSequence(seed, spawn_key=(1, int(x) & 0xFFFFFFFF, int(y) & 0xFFFFFFFF))
+                    .generate_state(2).tolist() for x, y in zip(a, b, strict=True)]
+        assert np.column_stack(states).tolist() == expected  # the hash: bit for bit
+        np.testing.assert_allclose(KeyedStates(seed).normals(1, a, b),  # log and cos: numpy's, not math's
+                                   [keyed_normal(seed, 1, int(x), int(y)) for x, y in zip(a, b, strict=True)],
+                                   rtol=1e-14, atol=0)
 
 
 def test_range_query_with_a_position_table_equals_position_callables():
@@ -236,16 +241,22 @@ def test_scalar_ber_equals_the_vectorized_annex_e_sum():
     np.testing.assert_allclose(scalar, phy.oqpsk_ber(g), rtol=1e-9, atol=1e-12)
 
 
-def test_link_shadowing_is_the_same_with_and_without_the_cache(monkeypatch):
-    from radio import links
+def test_kept_link_shadowing_equals_links_drawn_each_time(monkeypatch):
+    from radio import medium
 
-    kept, bounded = links.Shadowing(9, 4.0, True), links.Shadowing(9, 4.0, True)
-    monkeypatch.setattr(links, "LINK_CACHE_MAX", 5)
-    for source in range(6):
-        receivers = [r for r in range(30) if r != source]
-        monkeypatch.setattr(links, "LINK_CACHE_MAX", 10**6)
-        expected = kept.links_db(source, receivers)
-        monkeypatch.setattr(links, "LINK_CACHE_MAX", 5)
-        assert bounded.links_db(source, receivers).tolist() == expected.tolist()
-        assert [bounded.link_db(source, r) for r in receivers] == expected.tolist()
-    assert len(bounded._links) <= 5
+    kept = traffic_messages(4.0)
+    monkeypatch.setattr(medium, "LINK_ROWS_MAX", 0)
+    assert traffic_messages(4.0) == kept and len(kept) > 100
+
+
+def traffic_messages(sigma_db):
+    env = simpy.Environment()
+    net = RadioNetwork(env, RadioConfig(tx_power_dbm=-25.0, shadowing_sigma_db=sigma_db), Streams(2).get,
+                       record=True)
+    positions = np.random.default_rng(4).uniform(0, 20, (30, 2))
+    for i, (x, y) in enumerate(positions):
+        net.add_node(i, (x, y, 0.05))
+    for i in range(30):
+        env.process(_beacon_at(env, net, i, 0.013 * i))
+    env.run(1.0)
+    return net.messages
