@@ -74,25 +74,29 @@ class KeyedStates:
         return r ^ (r >> 16)
 
     def states(self, tag: int, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The two state words of every key (tag, a[i], b[i]), as uint64 arrays of 32-bit values."""
-        m = np.uint64(_MASK)
-        keys = [np.full(len(a), tag & _MASK, np.uint64), np.asarray(a, np.uint64) & m, np.asarray(b, np.uint64) & m]
-        pool = [np.full(len(a), v, np.uint64) for v in self.pool]
-        c = iter(self.key_consts)
-        for word in keys:
+        """The two state words of every key (tag, a[i], b[i]), as uint32 arrays (arithmetic wraps as in C)."""
+        consts = iter(self.key_consts)
+        pool = list(self.pool)
+        for dst in range(4):  # the tag is one word for all keys: mix it in plain ints
+            h = next(consts)
+            value = ((tag & _MASK) ^ h) * ((h * _MULT_A) & _MASK) & _MASK
+            pool[dst] = self._mix(pool[dst], value ^ (value >> 16))
+        n = len(a)
+        pool = [np.full(n, v, np.uint32) for v in pool]
+        mix_l, mix_r, shift = np.uint32(_MIX_L), np.uint32(_MIX_R), np.uint32(16)
+        for word in (np.asarray(a).astype(np.uint32), np.asarray(b).astype(np.uint32)):  # low 32 bits
             for dst in range(4):
-                h = next(c)
-                value = word ^ np.uint64(h)
-                value = (value * np.uint64((h * _MULT_A) & _MASK)) & m
-                value ^= value >> np.uint64(16)
-                r = (np.uint64(_MIX_L) * pool[dst] + (m + np.uint64(1) - (np.uint64(_MIX_R) * value) & m)) & m
-                pool[dst] = r ^ (r >> np.uint64(16))
+                h = next(consts)
+                value = (word ^ np.uint32(h)) * np.uint32((h * _MULT_A) & _MASK)
+                value ^= value >> shift
+                mixed = mix_l * pool[dst] - mix_r * value
+                pool[dst] = mixed ^ (mixed >> shift)
         out, h = [], _INIT_B
         for i in range(2):
-            value = pool[i] ^ np.uint64(h)
+            value = pool[i] ^ np.uint32(h)
             h = (h * _MULT_B) & _MASK
-            value = (value * np.uint64(h)) & m
-            out.append(value ^ (value >> np.uint64(16)))
+            value = value * np.uint32(h)
+            out.append(value ^ (value >> shift))
         return out[0], out[1]
 
     def normals(self, tag: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -112,10 +112,11 @@ class Medium:
                  errors: np.random.Generator, fading: np.random.Generator,
                  on_fate: Callable[[Frame, int, str, float, float], None],
                  on_frame: Callable[[int, Frame, float, float], None],
-                 on_fates: Callable[[Frame, list[int], str], None] | None = None) -> None:
+                 on_fates: Callable[[Frame, np.ndarray, str], None] | None = None) -> None:
         """``on_fate(frame, receiver, fate, rssi_dbm, sinr_db)`` records a frame lost on the air;
         ``on_frame(receiver, frame, rssi_dbm, sinr_db)`` hands over a frame that arrived intact;
-        ``on_fates(frame, receivers, fate)``, if given, counts many losses at once: then ``on_fate`` is
+        ``on_fates(frame, rows, fate)``, if given, counts many losses at once (``rows``: the receivers'
+        rows, see ``row_of``): then ``on_fate`` is
         called only while ``ordered`` is true (when every loss must be logged, in order)."""
         self.env, self.config, self.shadowing = env, config, shadowing
         self.errors, self.fading = errors, fading
@@ -272,7 +273,7 @@ class Medium:
         rows, d_m = self._rows_in_range(frame.source)
         tx.dense_mw = np.zeros(len(self._order))
         if len(rows):
-            others = [self._order[k] for k in rows.tolist()]
+            others = self._node_arrays()[0][rows].tolist()
             power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
             heard = power >= self.cutoff_mw
             tx.rows = rows[heard]
@@ -316,7 +317,7 @@ class Medium:
             for name in ("busy", "collision", "noise"):
                 which = rows[fate == name]
                 if len(which):
-                    self.on_fates(tx.frame, [self._order[k] for k in which.tolist()], name)
+                    self.on_fates(tx.frame, which, name)
         new = rows[lock]
         r["locked_tx"][new], r["power_mw"][new] = tx.tx_id, p[lock]
         r["last_s"][new] = r["start_s"][new] = self.env.now
@@ -370,19 +371,19 @@ class Medium:
         sinr_db = (10 * np.log10(sinr)).tolist()
         fates = np.where(r["interfered"][mine], "collision", "noise")
         r["locked_tx"][mine] = -1
-        failed = []
-        for k, row in enumerate(mine.tolist()):
-            if ok[k]:
-                self.on_frame(self._order[row], tx.frame, rssi[k], sinr_db[k])
-            elif self.ordered:
-                self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
-            else:
-                failed.append(k)
-        if failed:
-            for name in ("collision", "noise"):
-                which = [self._order[int(mine[k])] for k in failed if fates[k] == name]
-                if which:
-                    self.on_fates(tx.frame, which, name)
+        if self.ordered:
+            for k, row in enumerate(mine.tolist()):
+                if ok[k]:
+                    self.on_frame(self._order[row], tx.frame, rssi[k], sinr_db[k])
+                else:
+                    self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
+            return
+        for k in np.flatnonzero(ok).tolist():
+            self.on_frame(self._order[int(mine[k])], tx.frame, rssi[k], sinr_db[k])
+        for name in ("collision", "noise"):
+            which = mine[~ok & (fates == name)]
+            if len(which):
+                self.on_fates(tx.frame, which, name)
 
     def _report_lost(self, rows: np.ndarray, fate: str) -> None:
         """The receptions under way at ``rows`` end, lost (``fate``), each of its own frame."""

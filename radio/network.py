@@ -142,17 +142,16 @@ class RadioNetwork:
                 self.counters[receiver].counted[fate] += 1
             self._log(frame, receiver, fate, rssi_dbm, sinr_db)
 
-    def _on_medium_fates(self, frame: Frame, receivers: list[int], fate: str) -> None:
-        """Frames lost on the air at many receivers, counted in bulk (not logged: the medium calls
-        ``_on_medium_fate`` one by one while messages are recorded)."""
+    def _on_medium_fates(self, frame: Frame, rows: np.ndarray, fate: str) -> None:
+        """A frame lost on the air at many receivers (their medium rows), counted in bulk (not logged: the
+        medium calls ``_on_medium_fate`` one by one while messages are recorded)."""
         if frame.destination != BROADCAST:
-            receivers = [r for r in receivers if r == frame.destination]
-            if not receivers:
+            rows = rows[rows == self.medium.row_of.get(frame.destination, -1)]
+            if not len(rows):
                 return
-        self.fates[(frame.kind, fate)] += len(receivers)
+        self.fates[(frame.kind, fate)] += len(rows)
         if frame.kind == "data":
-            row_of = self.medium.row_of
-            self._lost[fate][[row_of[r] for r in receivers]] += 1
+            self._lost[fate][rows] += 1
 
     def _on_frame(self, receiver: int, frame: Frame, rssi_dbm: float, sinr_db: float) -> None:
         """``frame`` arrived intact at ``receiver``'s radio: decide its final fate there."""
