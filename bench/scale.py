@@ -20,11 +20,11 @@ Before/after ratios of each optimization, measured in this run:
   attribute loop it replaced: one physics step at N robots;
 - batched ray casts against pymunk ``segment_query_first`` per ray: one IR
   sweep of every robot;
-- the radio's exact BER shortcut (annex E underflows above 18.7 dB) against
-  evaluating the sum every time, annex E's sum in plain floats against numpy
-  per call, and the range query over the world's position array (with link
-  shadowing drawn in batches) against a position call and a SeedSequence per
-  receiver: the same radio run, each optimization undone in turn.
+- the radio's array medium against the reference medium (one receiver at a
+  time), its range query over the world's position array against a position
+  call per node, and the exact BER shortcut (annex E underflows above
+  18.7 dB) against evaluating the sum every time: the same radio run, each
+  optimization undone in turn.
 
 With the radio on, every beacon reaches every robot on these tables (the
 -110 dBm cutoff lies about 130 m away at 0 dBm), so radio work grows as N^2;
@@ -47,10 +47,9 @@ import time
 
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
-import numpy as np  # noqa: E402
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import medium, phy  # noqa: E402
+from radio import medium  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -59,17 +58,16 @@ from testbed.platforms import EPUCK  # noqa: E402
 from testbed.world import World  # noqa: E402
 
 
-def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit", table: bool = True):
+def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit", table: bool = True,
+          medium_kind: str = "array"):
     p = ScaleParams(robots=n, interface=interface, radio=RadioConfig() if radio else None, drive=drive)
     world = World(SCALE.arena(p), seed, drive_model=drive)
     network = None
     if radio:
-        network = RadioNetwork(world.env, p.radio, world.streams.get)
+        network = RadioNetwork(world.env, p.radio, world.streams.get, medium=medium_kind)
         world.attach_radio(network, p.radio.antenna_height_m)
-        if not table:  # undo: every position by its own callable, every new link by its own SeedSequence
+        if not table:  # undo: every position by its own callable
             network.medium.use_position_table(None)
-            shadowing = network.shadowing
-            shadowing.links_db = lambda source, receivers: np.array([shadowing.link_db(source, r) for r in receivers])
     poses = random_poses(n, (0.0, 0.0, *world.arena.area_m), EPUCK.radius_m, world.streams.get("placement"))
     robots = [world.add_robot(EPUCK, pose) for pose in poses]
     params = {"beacon_period_s": 1.0 if radio else math.inf}
@@ -83,7 +81,7 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
     return world, population, network
 
 
-UNDO = ("ber_shortcut", "scalar_ber", "range_table", "explicit_drive")
+UNDO = ("ber_shortcut", "array_medium", "range_table", "explicit_drive")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
@@ -91,11 +89,10 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     """One configuration, in this process: rates, layers, peak memory."""
     if "ber_shortcut" in undo:
         medium.BER_UNDERFLOW_SINR = math.inf
-    if "scalar_ber" in undo:
-        phy.oqpsk_ber_scalar = lambda g: float(phy.oqpsk_ber(g))
     start = time.perf_counter()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
-                                       table="range_table" not in undo)
+                                       table="range_table" not in undo,
+                                       medium_kind="reference" if "array_medium" in undo else "array")
     setup = time.perf_counter() - start
     start = time.perf_counter()
     world.run(duration_s)
@@ -204,7 +201,7 @@ def main() -> None:
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
     on = subprocess_one(n_radio, "population", True, d_radio)
-    for undo in ("ber_shortcut", "scalar_ber", "range_table"):
+    for undo in ("array_medium", "range_table", "ber_shortcut"):
         off = subprocess_one(n_radio, "population", True, d_radio, (undo,))
         print(f"  N={n_radio:>5} radio run ({d_radio:g} s): rtf {on['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {on['rtf'] / off['rtf']:.2f}")
