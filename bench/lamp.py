@@ -3,7 +3,10 @@
 1. One lamp run (seed 002, direct, triangle -> circle, radio on) with the
    analytic tracker and with the image tracker (every frame rendered and
    segmented, 640 x 480 at 10 Hz), same seed: simulated seconds per wall
-   second of each, and their ratio.
+   second of each, and their ratio. For the analytic run, the wall time by
+   layer (physics: drive and pymunk steps at 100 Hz; control: the ten
+   robots' sensing, agent and actuation at 15.6 Hz; the rest: tracker,
+   radio, monitors and SimPy), and the rtf each layer alone would allow.
 2. The protocol of runs/experiments/lamp.toml (800 runs): a measured subset
    of ``--subset`` runs through the batch runner with ``--jobs`` processes,
    extrapolated linearly to 800 runs (stated as extrapolated).
@@ -31,13 +34,13 @@ from runs.spec import RecordSpec, RunSpec, load_experiment, run_seed  # noqa: E4
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def one_run(tracker: str) -> tuple[float, float, str]:
+def one_run(tracker: str) -> tuple[float, float, str, dict[str, float]]:
     params = LampParams(first="triangle", second="circle", tracker=tracker)
     run = RunSpec("0000", 0, "lamp", 0, run_seed(2002, 0), 640.0, params, RecordSpec(trajectories=False))
     start = time.perf_counter()
     result = LAMP.run(run)
     wall = time.perf_counter() - start
-    return result.sim_time_s, wall, result.status
+    return result.sim_time_s, wall, result.status, result.extra["wall_s"]
 
 
 def main() -> None:
@@ -45,10 +48,13 @@ def main() -> None:
     parser.add_argument("--subset", type=int, default=16)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
-    sim_a, wall_a, status_a = one_run("analytic")
-    sim_i, wall_i, status_i = one_run("image")
+    sim_a, wall_a, status_a, layers = one_run("analytic")
+    sim_i, wall_i, status_i, _ = one_run("image")
     rtf_a, rtf_i = sim_a / wall_a, sim_i / wall_i
     print(f"one run, analytic tracker: {sim_a:.1f} s simulated in {wall_a:.2f} s wall, rtf {rtf_a:.0f} ({status_a})")
+    layers["rest"] = wall_a - sum(layers.values())
+    print("  by layer: " + ", ".join(f"{k} {v:.2f} s (alone rtf {sim_a / v:.0f})" for k, v in layers.items())
+          + f"; rtf 3000 needs the whole run in {sim_a / 3000 * 1000:.0f} ms")
     print(f"one run, image tracker:    {sim_i:.1f} s simulated in {wall_i:.2f} s wall, rtf {rtf_i:.1f} ({status_i})")
     print(f"analytic / image speed ratio: {rtf_a / rtf_i:.1f}")
     spec = load_experiment(ROOT / "runs/experiments/lamp.toml", max_runs=args.subset)

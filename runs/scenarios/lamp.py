@@ -272,7 +272,8 @@ class LampScenario:
         return RunResult(status=phases["status"], metrics=metrics, robots=robots,
                          trajectories=recorder.rows() if run.record.trajectories else None,
                          messages=network.messages if run.record.messages else None,
-                         message_columns=MESSAGE_COLUMNS, sim_time_s=world.env.now)
+                         message_columns=MESSAGE_COLUMNS, sim_time_s=world.env.now,
+                         extra={"wall_s": {"physics": world.physics_wall_s, "control": world.control_wall_s}})
 
 
 LAMP = LampScenario()
