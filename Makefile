@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= results/lamp_small
 
-.PHONY: run test bench lint clean
+.PHONY: run test bench profile lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,10 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/live.py
 	$(BIN)/python bench/sweep.py
 	$(BIN)/python bench/scale.py
+
+profile: $(VENV)/.installed
+	$(BIN)/python -m pip install --quiet -e '.[profile]'
+	$(BIN)/python bench/profile.py
 
 lint: $(VENV)/.installed
 	$(BIN)/ruff check .

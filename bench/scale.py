@@ -21,10 +21,9 @@ Before/after ratios of each optimization, measured in this run:
 - batched ray casts against pymunk ``segment_query_first`` per ray: one IR
   sweep of every robot;
 - the radio's array medium against the reference medium (one receiver at a
-  time), its range query over the world's position array against a position
-  call per node, and the exact BER shortcut (annex E underflows above
-  18.7 dB) against evaluating the sum every time: the same radio run, each
-  optimization undone in turn.
+  time), and its range query over the world's position array against a
+  position call per node: the same radio run, each optimization undone in
+  turn.
 
 With the radio on, every beacon reaches every robot on these tables (the
 -110 dBm cutoff lies about 130 m away at 0 dBm), so radio work grows as N^2;
@@ -49,7 +48,6 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirna
 
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import medium  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -81,14 +79,12 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
     return world, population, network
 
 
-UNDO = ("ber_shortcut", "array_medium", "range_table", "explicit_drive")
+UNDO = ("array_medium", "range_table", "explicit_drive")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
 def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = ()) -> dict:
     """One configuration, in this process: rates, layers, peak memory."""
-    if "ber_shortcut" in undo:
-        medium.BER_UNDERFLOW_SINR = math.inf
     start = time.perf_counter()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
                                        table="range_table" not in undo,
@@ -162,7 +158,7 @@ def main() -> None:
     parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000])
     parser.add_argument("--duration", type=float, default=None, help="simulated s, radio off (default 2000/N, 1-20)")
     parser.add_argument("--radio-duration", type=float, default=None,
-                        help="simulated s, radio on (default 20000/N^2 s, 0.05-20)")
+                        help="simulated s, radio on (default 200000/N^2 s, 0.1-20)")
     parser.add_argument("--per-robot-max", type=int, default=1000, help="largest N for the per-robot reference run")
     args = parser.parse_args()
     rows = []
@@ -170,7 +166,7 @@ def main() -> None:
           "wall s per simulated s: physics / sensors / agents / radio+kernel")
     for n in args.robots:
         duration = args.duration or min(20.0, max(1.0, 2000.0 / n))
-        radio_duration = args.radio_duration or min(20.0, max(0.05, 20000.0 / n ** 2))
+        radio_duration = args.radio_duration or min(20.0, max(0.1, 200000.0 / n ** 2))
         configs = [("population", False, duration), ("population", True, radio_duration)]
         if n <= args.per_robot_max:
             configs.append(("per_robot", False, duration))
@@ -201,7 +197,7 @@ def main() -> None:
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
     on = subprocess_one(n_radio, "population", True, d_radio)
-    for undo in ("array_medium", "range_table", "ber_shortcut"):
+    for undo in ("array_medium", "range_table"):
         off = subprocess_one(n_radio, "population", True, d_radio, (undo,))
         print(f"  N={n_radio:>5} radio run ({d_radio:g} s): rtf {on['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {on['rtf'] / off['rtf']:.2f}")

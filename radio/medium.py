@@ -51,7 +51,6 @@ from radio.links import Shadowing
 INTERFERENCE_FLOOR_FACTOR = 10 ** (1 / 10) - 1  # interference that lifts the floor by 1 dB
 PREAMBLE_S = phy.PREAMBLE_BYTES * phy.BYTE_S
 BIT_S = 1.0 / phy.BIT_RATE_BPS
-BER_UNDERFLOW_SINR = 75.0  # exp(-10 g), annex E's largest term, is 0.0 in float64 beyond g = 74.5 (18.7 dB)
 
 
 def distances_m(positions: np.ndarray, x: float, y: float, z: float) -> np.ndarray:
@@ -348,13 +347,11 @@ class Medium:
             prr = phy.cc2420_prr(10 * np.log10(sinr_linear))
             with np.errstate(divide="ignore"):
                 return np.where(prr <= 0, -math.inf, (bits / total_bits) * np.log(prr))
-        out = np.zeros(len(sinr_linear))
-        low = sinr_linear <= BER_UNDERFLOW_SINR  # above it every term of annex E's sum underflows: BER is 0
-        if low.any():
-            ber = phy.oqpsk_ber(sinr_linear[low])
-            with np.errstate(divide="ignore"):
-                out[low] = np.where(ber >= 1, -math.inf, bits[low] * np.log1p(-ber))
-        return out
+        # (the reference medium skips SINRs above 18.7 dB, where the BER underflows to 0; over arrays
+        # the mask cost more than the sums it saved: bench/scale.py measured 0.74x)
+        ber = phy.oqpsk_ber(sinr_linear)
+        with np.errstate(divide="ignore"):
+            return np.where(ber >= 1, -math.inf, bits * np.log1p(-ber))
 
     def _end(self, tx: Transmission) -> None:
         r, rows = self.rows, tx.rows

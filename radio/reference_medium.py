@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 import simpy
 
 from radio import phy
-from radio.medium import BER_UNDERFLOW_SINR, BIT_S, INTERFERENCE_FLOOR_FACTOR, PREAMBLE_S, Frame, Medium
+from radio.medium import BIT_S, INTERFERENCE_FLOOR_FACTOR, PREAMBLE_S, Frame, Medium
+
+BER_UNDERFLOW_SINR = 75.0  # exp(-10 g), annex E's largest term, is 0.0 in float64 beyond g = 74.5 (18.7 dB)
 
 
 @dataclass
