@@ -118,7 +118,7 @@ class Shadowing:
         """Static shadowing gain (dB, positive is a stronger signal) on the link."""
         return float(self.links_db(source, [receiver])[0])
 
-    def links_db(self, source: int, receivers: list[int]) -> np.ndarray:
+    def links_db(self, source: int, receivers: list[int] | np.ndarray) -> np.ndarray:
         """``link_db(source, r)`` for every receiver r, drawn in one batch (nothing is kept: at 10,000
         nodes there are 50 million links)."""
         if not self.sigma_db:

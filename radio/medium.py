@@ -111,15 +111,18 @@ class Medium:
                  errors: np.random.Generator, fading: np.random.Generator,
                  on_fate: Callable[[Frame, int, str, float, float], None],
                  on_frame: Callable[[int, Frame, float, float], None],
-                 on_fates: Callable[[Frame, np.ndarray, str], None] | None = None) -> None:
+                 on_fates: Callable[[Frame, np.ndarray, str], None] | None = None,
+                 on_frames: Callable[[Frame, np.ndarray, list[int], list[float]], None] | None = None) -> None:
         """``on_fate(frame, receiver, fate, rssi_dbm, sinr_db)`` records a frame lost on the air;
         ``on_frame(receiver, frame, rssi_dbm, sinr_db)`` hands over a frame that arrived intact;
         ``on_fates(frame, rows, fate)``, if given, counts many losses at once (``rows``: the receivers'
         rows, see ``row_of``): then ``on_fate`` is
-        called only while ``ordered`` is true (when every loss must be logged, in order)."""
+        called only while ``ordered`` is true (when every loss must be logged, in order);
+        ``on_frames(frame, rows, rssi_dbm, sinr_db)``, if given, takes the frames that arrived intact at
+        many receivers at once (in order), while ``ordered`` is false."""
         self.env, self.config, self.shadowing = env, config, shadowing
         self.errors, self.fading = errors, fading
-        self.on_fate, self.on_frame, self.on_fates = on_fate, on_frame, on_fates
+        self.on_fate, self.on_frame, self.on_fates, self.on_frames = on_fate, on_frame, on_fates, on_frames
         self.ordered = on_fates is None
         self.nodes: dict[int, Node] = {}
         self.noise_mw = float(phy.db_to_mw(phy.thermal_noise_dbm(config.noise_figure_db)))
@@ -207,9 +210,9 @@ class Medium:
         keep = (d <= self.cutoff_range_m(source)) & (ids != source)
         return np.flatnonzero(keep), d[keep]
 
-    def received_power_dbm(self, source: int, receivers: list[int], d_m: np.ndarray | None = None,
+    def received_power_dbm(self, source: int, receivers: list[int] | np.ndarray, d_m: np.ndarray | None = None,
                            rows: np.ndarray | None = None) -> np.ndarray:
-        """At each receiver; ``d_m`` and ``rows``: their distances and rows, if known already."""
+        """At each receiver (node ids); ``d_m`` and ``rows``: their distances and rows, if known already."""
         c, src = self.config, self.nodes[source]
         if d_m is None:
             where = self.positions(np.array([*receivers, source], np.int64))
@@ -217,21 +220,21 @@ class Medium:
         power = src.tx_power_dbm - phy.path_loss_db(d_m, c.path_loss_exponent, c.reference_loss_db,
                                                      c.reference_distance_m)
         board = self.shadowing.board_db(source)
-        boards = (np.array([self.shadowing.board_db(r) for r in receivers]) if self.shadowing.board_sigma_db
+        boards = (np.array([self.shadowing.board_db(int(r)) for r in receivers]) if self.shadowing.board_sigma_db
                   else np.zeros(len(receivers)))
         power += self._links_db(source, receivers, rows) + board + boards
         if c.fading_sigma_db > 0:
             power += c.fading_sigma_db * self.fading.standard_normal(len(receivers))
         return power
 
-    def _links_db(self, source: int, receivers: list[int], rows: np.ndarray | None) -> np.ndarray:
+    def _links_db(self, source: int, receivers: list[int] | np.ndarray, rows: np.ndarray | None) -> np.ndarray:
         if len(self._order) > LINK_ROWS_MAX or not self.shadowing.sigma_db:
             return self.shadowing.links_db(source, receivers)
         kept = self._link_rows.get(source)
         if kept is None or len(kept) != len(self._order):
             kept = self._link_rows[source] = self.shadowing.links_db(source, self._order)
         if rows is None:
-            rows = np.array([self.row_of[r] for r in receivers], np.int64)
+            rows = np.array([self.row_of[int(r)] for r in receivers], np.int64)
         return kept[rows]
 
     # --- sensing -------------------------------------------------------------------
@@ -272,7 +275,7 @@ class Medium:
         rows, d_m = self._rows_in_range(frame.source)
         tx.dense_mw = np.zeros(len(self._order))
         if len(rows):
-            others = self._node_arrays()[0][rows].tolist()
+            others = self._node_arrays()[0][rows]
             power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
             heard = power >= self.cutoff_mw
             tx.rows = rows[heard]
@@ -375,8 +378,12 @@ class Medium:
                 else:
                     self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
             return
-        for k in np.flatnonzero(ok).tolist():
-            self.on_frame(self._order[int(mine[k])], tx.frame, rssi[k], sinr_db[k])
+        arrived = np.flatnonzero(ok).tolist()
+        if self.on_frames is not None and arrived:
+            self.on_frames(tx.frame, mine[ok], [rssi[k] for k in arrived], [sinr_db[k] for k in arrived])
+        else:
+            for k in arrived:
+                self.on_frame(self._order[int(mine[k])], tx.frame, rssi[k], sinr_db[k])
         for name in ("collision", "noise"):
             which = mine[~ok & (fates == name)]
             if len(which):

@@ -35,22 +35,25 @@ class PayloadTooLarge(ValueError):
 class NodeCounters:
     sent: int = 0
     """Application frames handed to the radio."""
-    received: int = 0
-    """Data frames delivered to the host (duplicates excluded)."""
     counted: Counter = field(default_factory=Counter)
     """Fates counted one by one (see ``fates``)."""
     row: int = 0
-    lost: dict[str, np.ndarray] = field(default_factory=dict)
-    """The network's counts of data frames lost on the air, by fate, a row per node (counted in bulk)."""
+    bulk: dict[str, np.ndarray] = field(default_factory=dict)
+    """The network's counts of data frames' fates at receivers counted in bulk, by fate, a row per node."""
 
     @property
     def fates(self) -> Counter:
         """Fates of frames at this node as receiver, and sender-side fates of its own frames."""
         out = Counter(self.counted)
-        for fate, counts in self.lost.items():
+        for fate, counts in self.bulk.items():
             if counts[self.row]:
                 out[fate] += int(counts[self.row])
         return out
+
+    @property
+    def received(self) -> int:
+        """Data frames delivered to the host (duplicates excluded)."""
+        return self.fates["received"]
 
 
 class RadioNetwork:
@@ -63,9 +66,13 @@ class RadioNetwork:
         self.shadowing = Shadowing(link_seed, config.shadowing_sigma_db, config.shadowing_symmetric,
                                    config.board_sigma_db)
         self.medium = MEDIUMS[medium](env, config, self.shadowing, stream("radio/errors"), stream("radio/fading"),
-                                      self._on_medium_fate, self._on_frame, self._on_medium_fates)
-        self.medium.ordered = record  # every loss logged, in order; else counted in bulk
-        self._lost: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64) for fate in ("busy", "collision", "noise")}
+                                      self._on_medium_fate, self._on_frame, self._on_medium_fates, self._on_frames)
+        self.medium.ordered = record  # every fate logged, in order; else counted in bulk
+        self._bulk: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64)
+                                             for fate in ("busy", "collision", "noise", "received", "host_drop")}
+        self._enabled_rows: tuple[np.ndarray, np.ndarray] | None = None
+        self.on_receive_many: Callable[[list[int], bytes, int, list[float], float], None] | None = None
+        """If set, broadcast frames delivered to many hosts at once arrive here instead of ``on_receive``."""
         self.host = stream("radio/host")
         self.macs: dict[int, Mac] = {}
         self.counters: dict[int, NodeCounters] = {}
@@ -87,10 +94,11 @@ class RadioNetwork:
         self.medium.add_node(node_id, where, cfg.tx_power_dbm, in_table)
         self.node_config[node_id] = cfg
         row = self.medium.row_of[node_id]
-        if row >= len(self._lost["busy"]):
-            for fate, counts in self._lost.items():
-                self._lost[fate] = np.concatenate([counts, np.zeros_like(counts)])
-        self.counters[node_id] = NodeCounters(row=row, lost=self._lost)
+        if row >= len(self._bulk["busy"]):
+            for fate, counts in self._bulk.items():
+                self._bulk[fate] = np.concatenate([counts, np.zeros_like(counts)])
+        self.counters[node_id] = NodeCounters(row=row, bulk=self._bulk)
+        self._enabled_rows = None
         self.enabled[node_id] = True
         self.macs[node_id] = Mac(self.env, self.medium, node_id, cfg, self.stream(f"radio/backoff/{node_id}"),
                                  self._on_sender_fate)
@@ -102,6 +110,7 @@ class RadioNetwork:
     def set_enabled(self, node_id: int, enabled: bool) -> None:
         """A switched-off node neither sends nor receives (its queue is flushed)."""
         self.enabled[node_id] = enabled
+        self._enabled_rows = None
         if not enabled:
             self.macs[node_id].queue.clear()
 
@@ -151,7 +160,45 @@ class RadioNetwork:
                 return
         self.fates[(frame.kind, fate)] += len(rows)
         if frame.kind == "data":
-            self._lost[fate][rows] += 1
+            self._bulk[fate][rows] += 1
+
+    def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: list[int], sinr_db: list[float]) -> None:
+        """``frame`` arrived intact at many receivers (medium rows, in order): ``_on_frame`` for each, in bulk
+        for a broadcast data frame while nothing is logged."""
+        ids = self.medium._node_arrays()[0][rows].tolist()
+        if frame.kind != "data" or frame.destination != BROADCAST or self.record:
+            for receiver, rssi, sinr in zip(ids, rssi_dbm, sinr_db, strict=True):
+                self._on_frame(receiver, frame, rssi, sinr)
+            return
+        enabled = self._row_flags()[0][rows]
+        dropped = ~enabled
+        drop_prob = self._row_flags()[1][rows]
+        drawing = enabled & (drop_prob > 0)
+        if drawing.any():  # one host draw per enabled receiver with drops, in order, as one by one
+            draws = self.host.random(int(drawing.sum()))
+            dropped[drawing] = draws < drop_prob[drawing]
+        delivered = ~dropped
+        for fate, which in (("host_drop", dropped), ("received", delivered)):
+            if which.any():
+                self._bulk[fate][rows[which]] += 1
+                self.fates[(frame.kind, fate)] += int(which.sum())
+        if not delivered.any():
+            return
+        nodes = [i for i, ok in zip(ids, delivered.tolist(), strict=True) if ok]
+        rssi = [float(r) for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok]
+        if self.on_receive_many is not None:
+            self.on_receive_many(nodes, frame.payload, frame.source, rssi, self.env.now)
+        else:
+            for node, r in zip(nodes, rssi, strict=True):
+                self.on_receive(node, frame.payload, frame.source, r, self.env.now)
+
+    def _row_flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per medium row: enabled, and the host's drop probability after reception."""
+        if self._enabled_rows is None:
+            ids = self.medium._node_arrays()[0]
+            self._enabled_rows = (np.array([self.enabled[i] for i in ids.tolist()], bool),
+                                  np.array([self.node_config[i].rx_host_drop_prob for i in ids.tolist()], float))
+        return self._enabled_rows
 
     def _on_frame(self, receiver: int, frame: Frame, rssi_dbm: float, sinr_db: float) -> None:
         """``frame`` arrived intact at ``receiver``'s radio: decide its final fate there."""
@@ -176,7 +223,6 @@ class RadioNetwork:
             self._final(frame, receiver, "host_drop", rssi_dbm, sinr_db)
             return
         self._final(frame, receiver, "received", rssi_dbm, sinr_db)
-        self.counters[receiver].received += 1
         self.on_receive(receiver, frame.payload, frame.source, float(rssi_dbm), self.env.now)
 
     def _final(self, frame: Frame, receiver: int, fate: str, rssi_dbm: float, sinr_db: float) -> None:

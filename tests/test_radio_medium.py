@@ -13,7 +13,7 @@ from testbed.rng import Streams
 
 
 def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: bool, seed: int = 3,
-            unicast: bool = False, duration_s: float = 1.0):
+            unicast: bool = False, duration_s: float = 1.0, disabled: tuple[int, ...] = ()):
     """``n`` nodes on a square, each sending 20-byte frames at random times, some to a neighbour."""
     env = simpy.Environment()
     net = RadioNetwork(env, config, Streams(seed).get, record=record, medium=medium)
@@ -22,6 +22,8 @@ def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: boo
     for i, p in enumerate(positions):
         net.add_node(i, tuple(p))
     received = []
+    for i in disabled:
+        env.process(_switch_off(env, net, i, duration_s / 2))
     net.on_receive = lambda node, payload, source, rssi, t: received.append((node, source, rssi, round(t, 9)))
     sends = sorted((float(t), int(i)) for t, i in zip(rng.uniform(0, duration_s, 12 * n), rng.integers(0, n, 12 * n),
                                                       strict=True))
@@ -37,7 +39,14 @@ def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: boo
     return net.messages, fates, received, dict(net.fates)
 
 
+def _switch_off(env, net, node, t_s):
+    yield env.timeout(t_s)
+    net.set_enabled(node, False)
+
+
 CASES = {
+    "host_drops_and_a_switched_off_node": (RadioConfig(rx_host_drop_prob=0.2, tx_host_drop_prob=0.1), 12, 1.5,
+                                           {"disabled": (3,)}),
     "table_storm": (RadioConfig(), 12, 1.5, {}),
     "unicast_acks": (RadioConfig(mac="csma"), 10, 2.0, {"unicast": True}),
     "capture": (RadioConfig(capture=True, shadowing_sigma_db=6.0), 14, 3.0, {}),
@@ -71,7 +80,7 @@ def test_the_cases_exercise_every_fate_on_the_air():
     for case in CASES.values():
         config, n, area, extra = case
         seen |= {m[8] for m in traffic("array", config, n, area, record=True, **extra)[0]}
-    assert {"received", "busy", "collision", "noise"} <= seen
+    assert {"received", "busy", "collision", "noise", "host_drop"} <= seen
 
 
 def test_a_node_added_while_frames_are_on_the_air_hears_only_later_ones():
