@@ -71,8 +71,7 @@ class RadioNetwork:
         self._bulk: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64)
                                              for fate in ("busy", "collision", "noise", "received", "host_drop")}
         self._enabled_rows: tuple[np.ndarray, np.ndarray] | None = None
-        self.on_receive_many: Callable[[list[int], bytes, int, list[float], float], None] | None = None
-        """If set, broadcast frames delivered to many hosts at once arrive here instead of ``on_receive``."""
+
         self.host = stream("radio/host")
         self.macs: dict[int, Mac] = {}
         self.counters: dict[int, NodeCounters] = {}
@@ -184,13 +183,10 @@ class RadioNetwork:
                 self.fates[(frame.kind, fate)] += int(which.sum())
         if not delivered.any():
             return
-        nodes = [i for i, ok in zip(ids, delivered.tolist(), strict=True) if ok]
-        rssi = [float(r) for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok]
-        if self.on_receive_many is not None:
-            self.on_receive_many(nodes, frame.payload, frame.source, rssi, self.env.now)
-        else:
-            for node, r in zip(nodes, rssi, strict=True):
-                self.on_receive(node, frame.payload, frame.source, r, self.env.now)
+        on_receive, now = self.on_receive, self.env.now  # a scenario may have wrapped it: always through it
+        for node, rssi, ok in zip(ids, rssi_dbm, delivered.tolist(), strict=True):
+            if ok:
+                on_receive(node, frame.payload, frame.source, float(rssi), now)
 
     def _row_flags(self) -> tuple[np.ndarray, np.ndarray]:
         """Per medium row: enabled, and the host's drop probability after reception."""

@@ -35,7 +35,6 @@ class Radio(Protocol):
     """What the world needs of a radio network (``radio.network.RadioNetwork``)."""
 
     on_receive: Callable[[int, bytes, int, float, float], None]
-    on_receive_many: Callable[[list[int], bytes, int, list[float], float], None] | None
 
     def send(self, source: int, payload: bytes, destination: int) -> None: ...
 
@@ -89,7 +88,6 @@ class World:
         """Put every robot (present and future) on ``radio``; received frames reach agents' ``obs.rx``."""
         self.radio, self.antenna_height_m = radio, antenna_height_m
         radio.on_receive = self._receive
-        radio.on_receive_many = self._receive_many
         radio.use_position_table(self._radio_positions)
         for robot in self.robots:
             self._join_radio(robot)
@@ -134,14 +132,6 @@ class World:
     def _receive(self, node: int, payload: bytes, source: int, rssi_dbm: float, t_s: float) -> None:
         if node in self.inboxes and self.robots[node].alive:
             self.deliver(node, RxFrame(payload, source, rssi_dbm, t_s))
-
-    def _receive_many(self, nodes: list[int], payload: bytes, source: int, rssi_dbm: list[float], t_s: float) -> None:
-        """One broadcast frame delivered to many robots: ``_receive`` for each, with less Python per robot."""
-        inboxes, robots, filled = self.inboxes, self.robots, self._filled
-        for node, rssi in zip(nodes, rssi_dbm, strict=True):
-            if node in inboxes and robots[node].alive:
-                inboxes[node].append(RxFrame(payload, source, rssi, t_s))
-                filled.add(node)
 
     def add_sensor(self, robot: Robot, field: str, read: Callable[[float], Any]) -> None:
         """Fill ``Observation.<field>`` of ``robot`` with ``read(t_s)`` at every control tick."""

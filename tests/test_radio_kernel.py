@@ -68,3 +68,21 @@ def test_beacon_run_exchanges_frames_on_the_table():
     fates = {row[8] for row in result.messages}
     assert "received" in fates
     assert BEACON.size <= 28 and not math.isnan(m["mean_distance_m"])
+
+
+def test_a_scenario_wrapping_on_receive_sees_every_delivery():
+    """Bulk delivery goes through whatever ``on_receive`` is at the time (scenarios count packets there)."""
+    world = World(Arena(), seed=2, sensor_noise=False)
+    network = RadioNetwork(world.env, RadioConfig(), world.streams.get)
+    world.attach_radio(network)
+    agents = [Talker(b"hi %d" % k) for k in range(8)]
+    for k, agent in enumerate(agents):
+        world.add_agent(world.add_robot(EPUCK, (0.2 + 0.15 * k, 0.45, 0.0)), agent, phase_s=0.0)
+    seen, deliver = [], network.on_receive
+
+    def counting(node, payload, source, rssi_dbm, t_s):
+        seen.append(node)
+        deliver(node, payload, source, rssi_dbm, t_s)
+    network.on_receive = counting
+    world.run(1.0)
+    assert len(seen) == sum(c.received for c in network.counters.values()) == sum(len(a.rx) for a in agents) > 20
