@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import simpy
 
@@ -50,20 +51,19 @@ class NodeState:
 class ReferenceMedium(Medium):
     """Always calls ``on_fate`` for each loss, in order (``on_fates`` is not used)."""
 
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.state: dict[int, NodeState] = {}
+
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
                  in_table: bool = False) -> None:
         super().add_node(node_id, position, tx_power_dbm, in_table)
-        self.state = getattr(self, "state", {})
         self.state[node_id] = NodeState()
 
     # --- sensing -------------------------------------------------------------------
     def energy_dbm(self, node_id: int) -> float:
         """Energy in the channel at a node: noise plus every signal it hears."""
         return float(phy.mw_to_db(self.noise_mw + sum(self.state[node_id].signals.values())))
-
-    def channel_clear(self, node_id: int) -> bool:
-        """Energy-detection CCA (mode 1)."""
-        return self.energy_dbm(node_id) < self.config.cca_threshold_dbm
 
     # --- transmitting ----------------------------------------------------------------
     def transmit(self, frame: Frame) -> Iterator[simpy.Event]:
