@@ -69,6 +69,7 @@ class World:
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
         self._filled: set[int] = set()
+        self._control_written: list[tuple[float, float, float] | None] = []
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
@@ -251,17 +252,27 @@ class World:
         self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
 
     def _drive_each(self, dt: float) -> None:
-        """The same step robot by robot: faster for a few robots (no batch buffers), bit-identical (tested)."""
-        drives = self.drives
+        """The same step robot by robot: faster for a few robots (no batch buffers), bit-identical (tested).
+
+        A control body keeps its velocity until it is set again (it is kinematic), so it is set only
+        when the command changed: a robot standing still or driving straight costs no pymunk write."""
+        drives, written = self.drives, self._control_written
         enabled = drives.enabled.tolist()
-        for robot, (left, right), on in zip(self.robots, drives.wheels_rad_s.tolist(), enabled, strict=True):
+        if len(written) != len(self.robots):
+            written[:] = [None] * len(self.robots)
+        for i, (robot, (left, right), on) in enumerate(zip(self.robots, drives.wheels_rad_s.tolist(), enabled,
+                                                           strict=True)):
             if not on:
                 left = right = 0.0
             spec = robot.platform.spec
             speed = spec.wheel_radius_m * (left + right) / 2
             angle = robot.body.angle
-            robot.drive.control.velocity = (speed * math.cos(angle), speed * math.sin(angle))
-            robot.drive.control.angular_velocity = spec.wheel_radius_m * (right - left) / spec.axle_m
+            command = (speed * math.cos(angle), speed * math.sin(angle),
+                       spec.wheel_radius_m * (right - left) / spec.axle_m)
+            if command != written[i]:
+                robot.drive.control.velocity = command[:2]
+                robot.drive.control.angular_velocity = command[2]
+                written[i] = command
         drives.turn(dt)
         self.space.step(dt)
         self.physics_steps += 1
