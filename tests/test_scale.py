@@ -119,3 +119,25 @@ def test_scale_experiment_runs_from_the_cli(tmp_path):
     runs = pd.read_csv(out / "runs.csv")
     assert list(runs.robots) == [10, 100] and set(runs.status) == {"ok"}
     assert len(pd.read_csv(out / "robots.csv")) == 110
+
+
+def test_recording_messages_does_not_change_a_scale_run():
+    """Losses are counted in bulk unless messages are recorded: the rows must not notice."""
+    p = ScaleParams(robots=40, density_per_m2=6.0)
+    quiet, logged = (SCALE.run(RunSpec("0000", 0, "scale", 0, 8, 4.0, p, RecordSpec(trajectories=True, messages=m)))
+                     for m in (False, True))
+    assert quiet.robots == logged.robots and quiet.metrics == logged.metrics
+    assert quiet.trajectories == logged.trajectories
+    assert logged.messages and quiet.metrics["frames_received"] > 1000
+    assert {m[8] for m in logged.messages} >= {"received", "busy", "collision"}
+
+
+def test_the_reference_medium_gives_the_same_scale_run(monkeypatch):
+    from radio import network
+
+    p = ScaleParams(robots=40, density_per_m2=6.0)
+    run = RunSpec("0000", 0, "scale", 0, 8, 3.0, p, RecordSpec(trajectories=True))
+    array = SCALE.run(run)
+    monkeypatch.setitem(network.MEDIUMS, "array", network.MEDIUMS["reference"])
+    reference = SCALE.run(run)
+    assert array.robots == reference.robots and array.trajectories == reference.trajectories
