@@ -178,18 +178,17 @@ class Medium:
         excess_db = self.nodes[source].tx_power_dbm - c.cutoff_dbm - c.reference_loss_db
         return c.reference_distance_m * 10 ** (excess_db / (10 * c.path_loss_exponent))
 
-    def positions(self, ids: np.ndarray) -> np.ndarray:
-        """(len(ids), 3) positions of the nodes ``ids``."""
-        out = np.empty((len(ids), 3))
-        if self._position_table is None or not self._table_ids:
-            for k, node in enumerate(ids.tolist()):
-                out[k] = self.nodes[node].position()
-            return out
-        in_table = np.array([i in self._table_ids for i in ids.tolist()], bool)
-        out[in_table] = self._position_table()[ids[in_table]]
+    def positions(self) -> np.ndarray:
+        """(nodes, 3) positions by row: from the position table for the nodes in it, else each node's own."""
+        ids, in_table = self._node_arrays()
+        where = np.empty((len(ids), 3))
+        if self._position_table is not None and in_table.any():
+            where[in_table] = self._position_table()[ids[in_table]]
+        else:
+            in_table = np.zeros(len(ids), bool)
         for k in np.flatnonzero(~in_table).tolist():
-            out[k] = self.nodes[int(ids[k])].position()
-        return out
+            where[k] = self.nodes[self._order[k]].position()
+        return where
 
     def in_range(self, source: int) -> tuple[list[int], np.ndarray]:
         """The other nodes within ``cutoff_range_m`` of ``source``, in the order they were added, and
@@ -198,13 +197,10 @@ class Medium:
         return [self._order[k] for k in rows.tolist()], d
 
     def _rows_in_range(self, source: int) -> tuple[np.ndarray, np.ndarray]:
-        ids, in_table = self._node_arrays()
+        ids = self._node_arrays()[0]
         if len(ids) < 2:
             return np.zeros(0, np.int64), np.zeros(0)
-        if self._position_table is not None and in_table.all():  # the fast path: one table read
-            where = self._position_table()[ids]
-        else:
-            where = self.positions(ids)
+        where = self.positions()
         sx, sy, sz = where[self.row_of[source]]
         d = distances_m(where, sx, sy, sz)
         keep = (d <= self.cutoff_range_m(source)) & (ids != source)
@@ -215,8 +211,8 @@ class Medium:
         """At each receiver (node ids); ``d_m`` and ``rows``: their distances and rows, if known already."""
         c, src = self.config, self.nodes[source]
         if d_m is None:
-            where = self.positions(np.array([*receivers, source], np.int64))
-            d_m = distances_m(where[:-1], *where[-1])
+            where = self.positions()
+            d_m = distances_m(where[[self.row_of[int(r)] for r in receivers]], *where[self.row_of[source]])
         power = src.tx_power_dbm - phy.path_loss_db(d_m, c.path_loss_exponent, c.reference_loss_db,
                                                      c.reference_distance_m)
         board = self.shadowing.board_db(source)
