@@ -116,8 +116,8 @@ class Medium:
         """``on_fate(frame, receiver, fate, rssi_dbm, sinr_db)`` records a frame lost on the air;
         ``on_frame(receiver, frame, rssi_dbm, sinr_db)`` hands over a frame that arrived intact;
         ``on_fates(frame, rows, fate)``, if given, counts many losses at once (``rows``: the receivers'
-        rows, see ``row_of``): then ``on_fate`` is
-        called only while ``ordered`` is true (when every loss must be logged, in order);
+        rows, see ``row_of``): then ``on_fate`` is called only while ``ordered`` is true (when every loss
+        must be logged, in order);
         ``on_frames(frame, rows, rssi_dbm, sinr_db)``, if given, takes the frames that arrived intact at
         many receivers at once (in order), while ``ordered`` is false."""
         self.env, self.config, self.shadowing = env, config, shadowing
@@ -147,6 +147,10 @@ class Medium:
         self._order.append(node_id)
         if in_table:
             self._table_ids.add(node_id)
+        self._add_row(node_id)
+
+    def _add_row(self, node_id: int) -> None:
+        """Reception state for a new node (``ReferenceMedium`` keeps its own)."""
         for tx in self.active.values():  # a node added while frames are on the air does not hear them
             tx.dense_mw = np.append(tx.dense_mw, 0.0)
         if len(self._order) > len(self.rows["locked_tx"]):  # grow by doubling

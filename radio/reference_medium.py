@@ -10,7 +10,7 @@ compares every fate, and bench/scale.py times one against the other.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,9 +55,7 @@ class ReferenceMedium(Medium):
         super().__init__(*args, **kwargs)
         self.state: dict[int, NodeState] = {}
 
-    def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
-                 in_table: bool = False) -> None:
-        super().add_node(node_id, position, tx_power_dbm, in_table)
+    def _add_row(self, node_id: int) -> None:
         self.state[node_id] = NodeState()
 
     # --- sensing -------------------------------------------------------------------

@@ -83,9 +83,11 @@ def test_the_cases_exercise_every_fate_on_the_air():
     assert {"received", "busy", "collision", "noise", "host_drop"} <= seen
 
 
-def test_a_node_added_while_frames_are_on_the_air_hears_only_later_ones():
+@pytest.mark.parametrize("medium", ["array", "reference"])
+def test_a_node_added_while_frames_are_on_the_air_hears_only_later_ones(medium):
     env = simpy.Environment()
-    net = RadioNetwork(env, replace(RadioConfig(), shadowing_sigma_db=0.0), Streams(1).get, record=True)
+    net = RadioNetwork(env, replace(RadioConfig(), shadowing_sigma_db=0.0), Streams(1).get, record=True,
+                       medium=medium)
     net.add_node(0, (0.0, 0.0, 0.05))
     net.add_node(1, (0.5, 0.0, 0.05))
     heard = []
