@@ -45,9 +45,9 @@ class KeyedStates:
         while seed > 0:
             words.append(seed & _MASK)
             seed >>= 32
-        words = (words or [0]) + [0] * max(0, 4 - len(words or [0]))
+        words = (words or [0]) + [0] * max(0, 4 - len(words or [0]))  # padded to the pool (a spawn key follows)
         self.hash_const = _INIT_A
-        pool = [self._hashmix(words[i]) if i < len(words) else self._hashmix(0) for i in range(4)]
+        pool = [self._hashmix(words[i]) for i in range(4)]
         for src in range(4):
             for dst in range(4):
                 if src != dst:

@@ -176,6 +176,10 @@ class Medium:
             self._arrays = (ids, np.array([i in self._table_ids for i in self._order], bool))
         return self._arrays
 
+    def node_ids(self) -> np.ndarray:
+        """Node ids by row (row k is the k-th node added)."""
+        return self._node_arrays()[0]
+
     def cutoff_range_m(self, source: int) -> float:
         """Beyond this distance the median received power of ``source`` is under ``cutoff_dbm``."""
         c = self.config
@@ -201,7 +205,7 @@ class Medium:
         return [self._order[k] for k in rows.tolist()], d
 
     def _rows_in_range(self, source: int) -> tuple[np.ndarray, np.ndarray]:
-        ids = self._node_arrays()[0]
+        ids = self.node_ids()
         if len(ids) < 2:
             return np.zeros(0, np.int64), np.zeros(0)
         where = self.positions()
@@ -275,7 +279,7 @@ class Medium:
         rows, d_m = self._rows_in_range(frame.source)
         tx.dense_mw = np.zeros(len(self._order))
         if len(rows):
-            others = self._node_arrays()[0][rows]
+            others = self.node_ids()[rows]
             power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
             heard = power >= self.cutoff_mw
             tx.rows = rows[heard]

@@ -70,7 +70,7 @@ class RadioNetwork:
         self.medium.ordered = record  # every fate logged, in order; else counted in bulk
         self._bulk: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64)
                                              for fate in ("busy", "collision", "noise", "received", "host_drop")}
-        self._enabled_rows: tuple[np.ndarray, np.ndarray] | None = None
+        self._host_rows: tuple[np.ndarray, np.ndarray] | None = None
 
         self.host = stream("radio/host")
         self.macs: dict[int, Mac] = {}
@@ -97,7 +97,7 @@ class RadioNetwork:
             for fate, counts in self._bulk.items():
                 self._bulk[fate] = np.concatenate([counts, np.zeros_like(counts)])
         self.counters[node_id] = NodeCounters(row=row, bulk=self._bulk)
-        self._enabled_rows = None
+        self._host_rows = None
         self.enabled[node_id] = True
         self.macs[node_id] = Mac(self.env, self.medium, node_id, cfg, self.stream(f"radio/backoff/{node_id}"),
                                  self._on_sender_fate)
@@ -109,7 +109,7 @@ class RadioNetwork:
     def set_enabled(self, node_id: int, enabled: bool) -> None:
         """A switched-off node neither sends nor receives (its queue is flushed)."""
         self.enabled[node_id] = enabled
-        self._enabled_rows = None
+        self._host_rows = None
         if not enabled:
             self.macs[node_id].queue.clear()
 
@@ -164,14 +164,13 @@ class RadioNetwork:
     def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: list[int], sinr_db: list[float]) -> None:
         """``frame`` arrived intact at many receivers (medium rows, in order): ``_on_frame`` for each, in bulk
         for a broadcast data frame while nothing is logged."""
-        ids = self.medium._node_arrays()[0][rows].tolist()
+        ids = self.medium.node_ids()[rows].tolist()
         if frame.kind != "data" or frame.destination != BROADCAST or self.record:
             for receiver, rssi, sinr in zip(ids, rssi_dbm, sinr_db, strict=True):
                 self._on_frame(receiver, frame, rssi, sinr)
             return
-        enabled = self._row_flags()[0][rows]
+        enabled, drop_prob = (flags[rows] for flags in self._host_flags())
         dropped = ~enabled
-        drop_prob = self._row_flags()[1][rows]
         drawing = enabled & (drop_prob > 0)
         if drawing.any():  # one host draw per enabled receiver with drops, in order, as one by one
             draws = self.host.random(int(drawing.sum()))
@@ -188,13 +187,14 @@ class RadioNetwork:
             if ok:
                 on_receive(node, frame.payload, frame.source, float(rssi), now)
 
-    def _row_flags(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per medium row: enabled, and the host's drop probability after reception."""
-        if self._enabled_rows is None:
-            ids = self.medium._node_arrays()[0]
-            self._enabled_rows = (np.array([self.enabled[i] for i in ids.tolist()], bool),
-                                  np.array([self.node_config[i].rx_host_drop_prob for i in ids.tolist()], float))
-        return self._enabled_rows
+    def _host_flags(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per medium row: whether the node is switched on, and its host's drop probability after reception
+        (kept until a node is added or switched)."""
+        if self._host_rows is None:
+            ids = self.medium.node_ids().tolist()
+            self._host_rows = (np.array([self.enabled[i] for i in ids], bool),
+                               np.array([self.node_config[i].rx_host_drop_prob for i in ids], float))
+        return self._host_rows
 
     def _on_frame(self, receiver: int, frame: Frame, rssi_dbm: float, sinr_db: float) -> None:
         """``frame`` arrived intact at ``receiver``'s radio: decide its final fate there."""
