@@ -77,7 +77,10 @@ class DaskRuns:
         token = uuid.uuid4().hex[:8]
         futures = self.client.map(execute, todo, key=[f"run-{r.run_id}-{token}" for r in todo], pure=False)
         run_of = {f.key: r for f, r in zip(futures, todo, strict=True)}
-        for future in distributed.as_completed(futures):
+        # as_completed watches futures on the default client's event loop unless told; when another client
+        # in this process is the default (a notebook's, a test's), a result lost with its worker was then
+        # awaited on two loops and failed ("bound to a different event loop") instead of being recomputed
+        for future in distributed.as_completed(futures, loop=self.client.loop):
             try:
                 yield future.result()
             except Exception:  # the task itself failed: workers kept dying, or the result did not deserialize

@@ -8,6 +8,9 @@ import time
 import distributed
 import pytest
 
+from runs.cluster import DaskRuns
+from runs.runner import run_experiment
+from runs.spec import load_experiment
 from tests.test_cli import AVOID_SHORT, digest, run_cli, write_spec
 
 SWEEP = AVOID_SHORT.replace("replicates = 3", "replicates = 6").replace("duration_s = 15.0", "duration_s = 40.0")
@@ -99,4 +102,54 @@ def test_an_interrupted_cluster_client_resumes_to_the_same_bytes(sweep_reference
     done = len(list((out / ".progress").glob("*.json")))
     assert 0 < done < 6 and not (out / "runs.csv").exists()
     assert run_cli(spec, "--out", out, "--dask-local", "2") == 0
+    assert digest(out) == digest(reference)
+
+
+class KillAHolderAfterTheFirstResult:
+    """DaskRuns, but once the first result is in, a worker dies holding finished results not yet gathered."""
+
+    def __init__(self, scheduler: str, client: distributed.Client) -> None:
+        self.runs = DaskRuns(scheduler=scheduler)
+        self.client = client
+        self.killed: list[str] = []
+
+    def __enter__(self):
+        self.runs.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.runs.__exit__(*exc)
+
+    def results(self, todo):
+        results = self.runs.results(todo)
+        first = next(results)
+        yield first
+
+        def finished(dask_scheduler):
+            return {str(k): (ts.state, sorted(w.address for w in ts.who_has or ()))
+                    for k, ts in dask_scheduler.tasks.items() if str(k).startswith("run-")}
+
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            tasks = self.client.run_on_scheduler(finished)
+            if len(tasks) == len(todo) and all(state == "memory" for state, _ in tasks.values()):
+                break
+            time.sleep(0.05)
+        waiting = [holders for key, (_, holders) in tasks.items() if not key.startswith(f"run-{first[0].run_id}-")]
+        holder = waiting[0][0]
+        os.kill(self.client.run(os.getpid, workers=[holder])[holder], signal.SIGKILL)
+        self.killed.append(holder)
+        yield from results
+
+
+def test_results_lost_with_their_worker_are_recomputed_while_another_client_is_the_default(sweep_reference,
+                                                                                          tmp_path):
+    spec_path, reference = sweep_reference
+    spec = load_experiment(spec_path)
+    out = tmp_path / "dask"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
+        backend = KillAHolderAfterTheFirstResult(cluster.scheduler_address, client)
+        summary = run_experiment(spec, out, command=["testbed", "run", spec_path.name], progress=False, backend=backend)
+    assert backend.killed and summary.statuses == {"ok": 6}
     assert digest(out) == digest(reference)
