@@ -39,7 +39,10 @@ class FakeEpuck2:
         return bytes(block)
 
     def _serve(self) -> None:
-        conn, _ = self.server.accept()
+        try:
+            conn, _ = self.server.accept()
+        except OSError:  # closed before a host connected (a test that refuses the robot first)
+            return
         speeds, last = (0, 0), time.monotonic()
         buffer = b""
         with conn:
