@@ -163,9 +163,9 @@ class RadioNetwork:
 
     def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: list[int], sinr_db: list[float]) -> None:
         """``frame`` arrived intact at many receivers (medium rows, in order): ``_on_frame`` for each, in bulk
-        for a broadcast data frame while nothing is logged."""
+        for a broadcast data frame (the medium calls this only while nothing is logged)."""
         ids = self.medium.node_ids()[rows].tolist()
-        if frame.kind != "data" or frame.destination != BROADCAST or self.record:
+        if frame.kind != "data" or frame.destination != BROADCAST:
             for receiver, rssi, sinr in zip(ids, rssi_dbm, sinr_db, strict=True):
                 self._on_frame(receiver, frame, rssi, sinr)
             return
