@@ -79,8 +79,8 @@ _TERMS = [(float(sign * binom), 20.0 * (1.0 / k - 1.0)) for sign, binom, k in zi
 
 
 def oqpsk_ber_scalar(sinr_linear: float) -> float:
-    """``oqpsk_ber`` for one SINR, in plain floats: the medium evaluates it once per receiver and
-    interference change, where numpy's per-call overhead was a third of a 1,000-robot radio run.
+    """``oqpsk_ber`` for one SINR, in plain floats: the reference medium evaluates it once per receiver
+    and interference change, where numpy's per-call overhead was a third of a 1,000-robot radio run.
     Equal to ``oqpsk_ber`` to about 1e-16 absolute (float sums in another order; tested)."""
     g = max(sinr_linear, 0.0)
     total = 0.0

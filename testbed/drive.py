@@ -20,8 +20,8 @@ is one robot's view of its row.
 Two models of the same traction limit (``DRIVE_MODELS``):
 - ``joint`` (the default): the constraint above, solved by Chipmunk with the
   contacts. Two joints per robot are most of the solver's work: at 10,000
-  e-pucks a physics step took 14.9 ms with them and 4.1 ms without
-  (bench/scale.py, which prints the ratio).
+  e-pucks a physics step took 14.6 ms with them (batched) and 3.0 ms
+  without (one run of bench/scale.py, which prints the ratio).
 - ``explicit``: before each step a force and a torque, capped at the
   traction limit, are applied that would bring the body's velocity to the
   commanded one within the step (``traction_forces``); Chipmunk adds them to

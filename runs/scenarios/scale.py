@@ -45,8 +45,8 @@ class ScaleParams(Strict):
     lines: bool = False
     """Boundary lines on the floor (the random walk ignores the floor sensors; they are read anyway)."""
     drive: Literal["explicit", "joint"] = "explicit"
-    """How wheels pull bodies (``testbed.drive``): ``explicit`` has no joints to solve (a physics step 3.7x
-    cheaper at 10,000, bench/scale.py)."""
+    """How wheels pull bodies (``testbed.drive``): ``explicit`` has no joints to solve (a physics step 4.8x
+    cheaper at 10,000 in one run of bench/scale.py)."""
     physics_dt_s: float = Field(0.01, gt=0, le=0.05)
     physics_iterations: int = Field(20, ge=1)
 
