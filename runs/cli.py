@@ -187,12 +187,13 @@ def cmd_radio_fit(args: argparse.Namespace) -> int:
         raise SpecError("MEASURED.csv", "has no rows")
     columns = set(rows[0])
     power_column = "tx_power_dbm" if "tx_power_dbm" in columns else "pa_level" if "pa_level" in columns else None
-    missing = {"distance_m", "sent", "received"} - columns
+    distance_column = "distance_to_transmitter_m" if "distance_to_transmitter_m" in columns else "distance_m"
+    missing = {distance_column, "sent", "received"} - columns
     if missing or power_column is None:
-        raise SpecError("MEASURED.csv", "needs columns distance_m, sent, received and tx_power_dbm or pa_level; "
-                        f"missing {', '.join(sorted(missing)) or 'a power column'}")
+        raise SpecError("MEASURED.csv", "needs columns distance_to_transmitter_m (or distance_m), sent, received "
+                        f"and tx_power_dbm or pa_level; missing {', '.join(sorted(missing)) or 'a power column'}")
     try:
-        distance = [float(r["distance_m"]) for r in rows]
+        distance = [float(r[distance_column]) for r in rows]
         power = [float(r[power_column]) if power_column == "tx_power_dbm" else phy.pa_level_dbm(int(r["pa_level"]))
                  for r in rows]
         sent = [int(r["sent"]) for r in rows]

@@ -368,14 +368,14 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     listeners = (hub.publish_frame, *((swistrack.publish,) if swistrack else ()))
     token, frames_token = AGENT_FACTORY.set(hub.factory), FRAME_LISTENERS.set(listeners)
     try:
-        prepare(spec, out, list(command))
+        _, shown = prepare(spec, out, list(command))
         _, result = execute(run)
         if "traceback" in result.extra and "TimeoutError" in result.extra["traceback"]:
             result.status = "error"
         elif hub.lost and result.status == "ok":
             result.status = "agent_lost"
         save_run(out, run, result)
-        assemble(out, [run])
+        assemble(out, [run], shown)
         from runs.results import write_json
         write_json(out / "live_events.json", {"session": hub.session_id, "counters": dict(hub.counters),
                                               "lost_robots": hub.lost, "events": hub.events})

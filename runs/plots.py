@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from runs.lamp_analysis import completion_times
+from runs.results import read_results
 from runs.spec import SpecError
 
 
@@ -38,8 +39,7 @@ def plot_lamp(results: Path, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = pd.read_csv(results / "runs.csv")
-    robots = pd.read_csv(results / "robots.csv")
+    runs, robots = read_results(results)
     summary = completion_times(runs)
     fig = plt.figure(figsize=(13, 8.4))
     grid = fig.add_gridspec(2, 2, height_ratios=[1, 1], width_ratios=[3, 2])
@@ -92,7 +92,7 @@ def plot_chain(results: Path, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = pd.read_csv(results / "runs.csv")
+    runs, _ = read_results(results)
     runs = runs[runs["mode"] == "estimate"] if "mode" in runs else runs.iloc[0:0]
     if runs.empty:
         raise SpecError("DIR", f"{results} has no estimate runs to plot (chain_estimate.toml makes them)")
@@ -102,13 +102,13 @@ def plot_chain(results: Path, out: Path) -> None:
     rows = -(-len(runs) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False, sharey=True)
     for ax, (_, run) in zip(axes.flat, runs.iterrows(), strict=False):
-        errors = pd.read_csv(results / "estimates" / f"{int(run.run_id):04d}.csv")
+        errors = pd.read_csv(results / "estimates" / f"{run.run_id}.csv")
         for k, group in errors.groupby("chain_index"):
             name = "Head" if k == run.robots else f"Follower {k - 1}"
             ax.plot(group.step, group.error_m, lw=0.8, label=name)
         ax.axhline(run.accuracy_m, color="k", ls="--", lw=0.8)
         ax.set_title("\n".join(", ".join(f"{c}={run[c]}" for c in varied[i:i + 2]) for i in range(0, len(varied), 2))
-                     or f"run {int(run.run_id):04d}", fontsize=7)
+                     or f"run {run.run_id}", fontsize=7)
         ax.set_xlabel("step")
     for ax in axes.flat[len(runs):]:
         ax.axis("off")
@@ -126,14 +126,14 @@ def plot_box(results: Path, out: Path) -> None:
 
     from runs.scenarios.box_transport import BOX_TRANSPORT
 
-    runs = pd.read_csv(results / "runs.csv")
+    runs, _ = read_results(results)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [2, 1]})
     colours = {"ok": "#4c72b0", "timeout": "#c44e52"}
     for _, run in runs.iterrows():
         params = BOX_TRANSPORT.Params(experiment=run.experiment)
         _, _, goal, _ = BOX_TRANSPORT.layout(params, BOX_TRANSPORT.layout_rng(int(run.seed)))
         ax.plot(*goal, marker="s", color="#55a868", ms=8)
-        path = results / "trajectories" / f"{int(run.run_id):04d}.csv.gz"
+        path = results / "trajectories" / f"{run.run_id}.csv.gz"
         if path.exists():
             box = pd.read_csv(path).query("robot == -1")
             ax.plot(box.x_m, box.y_m, lw=0.8, color=colours.get(run.status, "grey"))

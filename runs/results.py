@@ -132,9 +132,17 @@ def manifest(root_seed: int, command: list[str]) -> dict[str, Any]:
 
 
 def read_results(folder: str | Path) -> tuple[Any, Any]:
-    """``runs.csv`` and ``robots.csv`` of a results folder as pandas frames, with ``run_id`` as the string it
-    names files by (``0000``: ``trajectories/0000.csv.gz``), where ``pd.read_csv`` alone reads the integer 0."""
+    """``runs.csv`` and ``robots.csv`` of a results folder as pandas frames, for code that reads them.
+
+    ``runs`` has every parameter: ``runs.csv``'s columns, then those of ``params.csv`` it leaves out (the
+    scenario's defaults, the same in every run), so an analysis can select on ``scheme`` whether or not an
+    experiment swept it. ``run_id`` is the string files are named by (``0000``:
+    ``trajectories/0000.csv.gz``), where ``pd.read_csv`` alone reads the integer 0."""
     import pandas as pd
 
     folder = Path(folder)
-    return tuple(pd.read_csv(folder / f"{name}.csv", dtype={"run_id": str}) for name in ("runs", "robots"))
+    runs, robots = (pd.read_csv(folder / f"{name}.csv", dtype={"run_id": str}) for name in ("runs", "robots"))
+    if (folder / "params.csv").exists():
+        params = pd.read_csv(folder / "params.csv", dtype={"run_id": str})
+        runs = runs.merge(params[["run_id", *(c for c in params if c not in runs)]], on="run_id", how="left")
+    return runs, robots

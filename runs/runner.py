@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import tomli_w
+from pydantic import ValidationError
 from tqdm import tqdm
 
 from runs.results import (
@@ -95,8 +96,33 @@ def loaded_files(runs: list[RunSpec]) -> dict[str, str]:
     return digests
 
 
-def prepare(spec: ExperimentSpec, out: Path, command: list[str]) -> list[RunSpec]:
-    """Validate everything, then create (or check, when resuming) the results folder."""
+def flat_params(run: RunSpec) -> dict[str, Any]:
+    return flatten(run.params.model_dump(mode="json"))
+
+
+def shown_parameters(runs: list[RunSpec]) -> list[str]:
+    """The parameter columns of ``runs.csv``: those some run of the experiment sets away from the scenario's
+    default (the swept ones among them). The others, the same default in every run, are in ``params.csv``,
+    so the columns that tell runs apart come first and the metrics are not 60 columns to the right."""
+    if not runs:
+        return []
+    try:
+        default = flatten(get_scenario(runs[0].scenario).Params().model_dump(mode="json"))
+    except ValidationError:  # a scenario with required parameters: every one was chosen
+        default = {}
+    order: dict[str, None] = {}  # parameter order, first seen (a table set in some runs only adds columns)
+    shown: set[str] = set()
+    for run in runs:
+        for key, value in flat_params(run).items():
+            order.setdefault(key)
+            if default.get(key) != value:
+                shown.add(key)
+    return [k for k in order if k in shown]
+
+
+def prepare(spec: ExperimentSpec, out: Path, command: list[str]) -> tuple[list[RunSpec], list[str]]:
+    """Validate everything, then create (or check, when resuming) the results folder. Returns the runs to
+    have, and the parameter columns ``runs.csv`` shows (from the whole experiment, whatever ``--runs``)."""
     every = expand(spec.model_copy(update={"max_runs": None}))
     runs = sample(every, spec.max_runs) if spec.max_runs else every
     resolved = resolved_toml(spec)
@@ -117,7 +143,7 @@ def prepare(spec: ExperimentSpec, out: Path, command: list[str]) -> list[RunSpec
     write_json(out / "manifest.json", {**manifest(spec.seed, command), "files": files})
     for stale in out.rglob(".*.tmp"):  # an atomic write cut short by a kill: the file it was for was never made
         stale.unlink()
-    return runs
+    return runs, shown_parameters(every)
 
 
 def save_run(out: Path, run: RunSpec, result: RunResult) -> None:
@@ -130,26 +156,35 @@ def save_run(out: Path, run: RunSpec, result: RunResult) -> None:
     if "traceback" in result.extra:
         (out / "logs").mkdir(exist_ok=True)
         (out / "logs" / f"{run.run_id}.log").write_text(result.extra["traceback"])
-    row = {"run_id": run.run_id, "scenario": run.scenario, **flatten(run.params.model_dump(mode="json")),
-           "replicate": run.replicate, "seed": run.seed, "status": result.status, **result.metrics}
+    row = {"run_id": run.run_id, "scenario": run.scenario, "replicate": run.replicate, "seed": run.seed,
+           "status": result.status, **result.metrics}
     robots = [{"run_id": run.run_id, **r} for r in result.robots]
     write_json(out / PROGRESS / f"{run.run_id}.json", {"row": row, "robots": robots, "sim_time_s": result.sim_time_s},
                sort_keys=False)  # key order is column order
 
 
-def assemble(out: Path, runs: list[RunSpec]) -> list[RunSpec]:
+RUN_COLUMNS = ("run_id", "scenario", "replicate", "seed", "status")
+"""The first columns of ``runs.csv``; the shown parameters follow, then the scenario's metrics."""
+
+
+def assemble(out: Path, runs: list[RunSpec], shown: list[str]) -> list[RunSpec]:
     """The tables from the checkpoints, in run order; runs without one (an interrupted experiment) are left
-    out. Returns the runs written."""
-    rows, robots, written = [], [], []
+    out. ``runs.csv`` holds the ``shown`` parameters, ``params.csv`` every parameter. Returns the runs
+    written."""
+    rows, params, robots, written = [], [], [], []
     for run in runs:
         path = out / PROGRESS / f"{run.run_id}.json"
         if not path.exists():
             continue
         done = json.loads(path.read_text())
-        rows.append(done["row"])
+        values = flat_params(run)
+        row = {k: v for k, v in done["row"].items() if k not in values}  # checkpoints of older versions held them
+        rows.append({**{k: row.pop(k) for k in RUN_COLUMNS}, **{k: values.get(k) for k in shown}, **row})
+        params.append({"run_id": run.run_id, **values})
         robots.extend(done["robots"])
         written.append(run)
     write_csv(out / "runs.csv", *dict_rows(rows))
+    write_csv(out / "params.csv", *dict_rows(params))
     write_csv(out / "robots.csv", *dict_rows(robots))
     return written
 
@@ -278,7 +313,7 @@ def run_experiment(spec: ExperimentSpec, out: Path, jobs: int | None = None, com
     """
     start = time.perf_counter()
     with backend or LocalRuns(jobs) as runner:
-        runs = prepare(spec, out, list(command))
+        runs, shown = prepare(spec, out, list(command))
         done = {p.stem for p in (out / PROGRESS).glob("*.json")} if (out / PROGRESS).exists() else set()
         todo = [r for r in runs if r.run_id not in done]
         statuses: dict[str, int] = {}
@@ -292,7 +327,7 @@ def run_experiment(spec: ExperimentSpec, out: Path, jobs: int | None = None, com
                 sim_s += result.sim_time_s
                 bar.update()
                 if time.monotonic() - tables_at >= tables_every_s:
-                    assemble(out, runs)
+                    assemble(out, runs, shown)
                     tables_at = time.monotonic()
         except KeyboardInterrupt:
             # keep what finished; a second Ctrl-C meanwhile leaves at once (every file is written atomically)
@@ -300,9 +335,9 @@ def run_experiment(spec: ExperimentSpec, out: Path, jobs: int | None = None, com
                 for run, result in runner.finished():
                     save_run(out, run, result)
                 bar.close()
-                written = assemble(out, runs)
+                written = assemble(out, runs, shown)
             raise Interrupted(len(written), len(runs)) from None  # leaving the block stops the workers
         finally:
             bar.close()
-    assemble(out, runs)
+    assemble(out, runs, shown)
     return Summary(len(runs), len(todo), len(runs) - len(todo), statuses, time.perf_counter() - start, sim_s)

@@ -76,6 +76,9 @@ class World:
         self._radio_stamp: tuple[int, int] | None = None
         self._radio_xyz = np.zeros((0, 3))
         self.unsent_frames = 0
+        self.robot_contacts = 0
+        """Contacts between two robots, each counted once (each robot's ``counters.robot_collisions`` counts
+        the contacts it was in, so their sum counts every contact twice)."""
         self.physics_steps = 0
         self._stop = self.env.event()
         self.stop_reason: str | None = None
@@ -303,6 +306,7 @@ class World:
 
     # --- collision bookkeeping --------------------------------------------------------
     def _robot_robot(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
+        self.robot_contacts += 1
         for shape in arbiter.shapes:
             self._by_shape[shape].counters.robot_collisions += 1
 

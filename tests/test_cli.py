@@ -320,8 +320,8 @@ def test_tables_of_what_finished_appear_while_an_experiment_runs(tmp_path, monke
     seen = []
     assemble = runner.assemble
 
-    def watching(out, runs):
-        written = assemble(out, runs)
+    def watching(out, runs, shown):
+        written = assemble(out, runs, shown)
         seen.append(len(written))
         return written
     monkeypatch.setattr(runner, "assemble", watching)

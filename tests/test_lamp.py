@@ -10,6 +10,7 @@ import pytest
 from agents.lamp import Slot, allocate
 from runs.cli import main
 from runs.configurations import load_configurations
+from runs.results import read_results
 from runs.scenarios.lamp import LAMP, LampParams
 from runs.spec import RecordSpec, RunSpec, run_seed
 
@@ -45,7 +46,7 @@ def epuck_protocol(tmp_path_factory):
 
 
 def test_the_four_combinations_complete_under_both_schemes(small_protocol):
-    runs = pd.read_csv(small_protocol / "runs.csv")
+    runs = read_results(small_protocol)[0]
     assert len(runs) == 8
     assert set(zip(runs.scheme, runs["first"], runs["second"], strict=True)) == {
         (s, a, b) for s in ("direct", "relayed") for a in ("triangle", "circle") for b in ("triangle", "circle")}
@@ -57,7 +58,7 @@ def test_the_four_combinations_complete_under_both_schemes(small_protocol):
     for column in ("run_id", "robot", "reception_ratio", "distance_m", "robot_collisions"):
         assert column in robots.columns
     assert len(robots) == 80 and robots.reception_ratio.between(0, 1).all()
-    assert robots.groupby("run_id").relay.sum().isin([0, 1]).all()
+    assert robots.groupby("run_id").is_relay.sum().isin([0, 1]).all()
 
 
 def test_results_folder_matches_the_design(small_protocol):
@@ -83,7 +84,7 @@ def test_summary_plot(epuck_protocol, tmp_path):
 def test_the_e_puck_profile_is_the_default_and_loses_packets_where_it_happens(epuck_protocol, small_protocol):
     from runs.lamp_analysis import reception_by_side
 
-    runs = pd.read_csv(epuck_protocol / "runs.csv")
+    runs = read_results(epuck_protocol)[0]
     assert (runs.radio_profile == "epuck_board").all() and (runs["radio.rx_gain_db"] < -10).all()
     robots = pd.read_csv(epuck_protocol / "robots.csv")
     for column in ("reception_random", "reception_class1", "reception_class2", "final_side",
@@ -94,7 +95,7 @@ def test_the_e_puck_profile_is_the_default_and_loses_packets_where_it_happens(ep
     side = reception_by_side(runs).set_index(["scheme", "side"])["mean"]
     assert 0.3 < side["direct", "far"] < side["direct", "near"] < 0.9  # lossy, and worse far from the corner
     # the generic channel is near lossless on the table
-    generic = reception_by_side(pd.read_csv(small_protocol / "runs.csv")).set_index(["scheme", "side"])["mean"]
+    generic = reception_by_side(read_results(small_protocol)[0]).set_index(["scheme", "side"])["mean"]
     assert generic["direct", "far"] > 0.99
 
 
@@ -137,7 +138,7 @@ def test_relay_dying_starves_the_others_and_handover_recovers():
     kwargs = dict(scheme="relayed", first="circle", second="circle", relay_dies_s=20.0, phase_timeout_s=150.0)
     starved = lamp_run(**kwargs)
     assert starved.status == "timeout" and starved.metrics["class1_time_s"] is None
-    others = [r for r in starved.robots if not r["relay"]]
+    others = [r for r in starved.robots if not r["is_relay"]]
     # before the relay died (about 20 packets) and nothing after
     assert all(r["packets_received"] <= 21 for r in others)
     assert all(r["reception_ratio"] < 0.2 for r in others)

@@ -44,7 +44,7 @@ def test_fit_recovers_the_model_it_was_simulated_with(exponent, sigma, fading, r
     config = RadioConfig(path_loss_exponent=exponent, shadowing_sigma_db=sigma, reference_loss_db=reference_loss,
                          fading_sigma_db=fading, cutoff_dbm=-140.0)
     rows = simulated_range_test(config, replicates=12, packets=40)
-    fit = fit_range_test([r["distance_m"] for r in rows], [r["tx_power_dbm"] for r in rows],
+    fit = fit_range_test([r["distance_to_transmitter_m"] for r in rows], [r["tx_power_dbm"] for r in rows],
                          [r["sent"] for r in rows], [r["received"] for r in rows],
                          config.noise_figure_db, phy.psdu_bytes(20))
     truth = {"path_loss_exponent": exponent, "reference_loss_db": reference_loss, "shadowing_sigma_db": sigma}

@@ -27,17 +27,31 @@ def columns_of(path: Path) -> tuple[list[str], list[dict[str, str]]]:
         return list(reader.fieldnames), list(reader)
 
 
+RENAMED = {"robots": {"relay": "is_relay"}}
+"""Columns renamed since d30d4ce: robots.csv's boolean ``relay`` (``relay`` in runs.csv is a robot id)."""
+
+
 def test_generic_profile_gives_the_results_made_before_profiles_byte_for_byte(tmp_path):
     """tests/data/lamp_golden_*.csv were written by commit d30d4ce (no profiles yet); every column they
-    have must come out the same, to the byte, and so must the message logs and trajectories."""
+    have must come out the same, to the byte (the parameters now split between runs.csv and params.csv,
+    and the renamed columns under their new names), and so must the message logs and trajectories. One
+    value changed meaning on purpose: runs.csv's ``robot_collisions`` counts each contact between two
+    robots once, where d30d4ce summed the robots' counts and so counted it twice."""
     out = tmp_path / "golden"
     assert main(["run", str(DATA / "lamp_golden.toml"), "--out", str(out), "--quiet", "--jobs", "1",
                  "--set", "params.radio_profile=generic"]) == 0
+    _, params = columns_of(out / "params.csv")
     for table in ("runs", "robots"):
         old_columns, old_rows = columns_of(DATA / f"lamp_golden_{table}.csv")
         new_columns, new_rows = columns_of(out / f"{table}.csv")
-        assert set(old_columns) <= set(new_columns)
-        assert [[r[c] for c in old_columns] for r in new_rows] == [[r[c] for c in old_columns] for r in old_rows]
+        if table == "runs":
+            new_rows = [{**p, **r} for r, p in zip(new_rows, params, strict=True)]
+            for row in old_rows:
+                row["robot_collisions"] = str(int(row["robot_collisions"]) // 2)
+        names = {c: RENAMED.get(table, {}).get(c, c) for c in old_columns}
+        assert set(names.values()) <= set(new_rows[0])
+        assert [[r[names[c]] for c in old_columns] for r in new_rows] == [[r[c] for c in old_columns]
+                                                                          for r in old_rows]
     for line in (DATA / "lamp_golden.sha256").read_text().splitlines():
         digest, name = line.split()
         assert hashlib.sha256(gzip.decompress((out / name).read_bytes())).hexdigest() == digest, name

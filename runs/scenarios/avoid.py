@@ -93,7 +93,7 @@ class AvoidScenario:
         metrics = {
             "sim_time_s": world.env.now,
             "mean_distance_m": sum(r["distance_m"] for r in robots) / len(robots),
-            "robot_collisions": sum(r["robot_collisions"] for r in robots),
+            "robot_collisions": world.robot_contacts,
             "wall_collisions": sum(r["wall_collisions"] for r in robots),
             "max_outside_area_m": float(outside.max()),
         }

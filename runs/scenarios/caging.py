@@ -99,7 +99,7 @@ class CagingScenario:
                    "mean_radial_error_m": float(radial_error.mean()), "max_radial_error_m": float(radial_error.max()),
                    **{f"{name}_s": round(step * period, 3) for name, step in sorted(events.items())},
                    "object_centre_estimate_error_m": centre_error,
-                   "collisions": sum(r.counters.robot_collisions for r in chain.world.robots)}
+                   "robot_collisions": chain.world.robot_contacts}
         robots = [{"chain_index": k + 1, "role": "tail" if k == 0 else "head" if k == p.robots - 1 else "follower",
                    "final_radius_m": float(radii[k]), "radial_error_m": float(radial_error[k])}
                   for k in range(p.robots)]

@@ -318,7 +318,7 @@ class LampScenario:
             to_base = np.hypot(track[:, 0] - bx, track[:, 1] - by)
             x, y, h = robot.pose
             row = {
-                "robot": robot.id, "relay": p.scheme == "relayed" and robot.id == p.relay,
+                "robot": robot.id, "is_relay": p.scheme == "relayed" and robot.id == p.relay,
                 "reception_ratio": sum(received.received[robot.id]) / sent if sent else math.nan,
                 "packets_received": sum(received.received[robot.id]), "distance_m": c.distance_m,
                 "robot_collisions": c.robot_collisions, "wall_collisions": c.wall_collisions,
@@ -341,7 +341,7 @@ class LampScenario:
             "class1_filled": phases["filled"][0], "class2_filled": phases["filled"][1],
             "sim_time_s": world.env.now, "packets_sent": sent,
             "mean_reception_ratio": float(np.mean([r["reception_ratio"] for r in robots])) if sent else math.nan,
-            "robot_collisions": sum(r["robot_collisions"] for r in robots),
+            "robot_collisions": world.robot_contacts,
             "mean_distance_m": float(np.mean([r["distance_m"] for r in robots])),
             "class1_side": table_side(first_anchor[0], arena, p.basestation_m),
             "class2_side": table_side(second_anchor[0], arena, p.basestation_m),

@@ -135,7 +135,7 @@ class LeaderFollowerScenario:
             metrics[f"follower{k}_lost_fraction"] = row["lost_fraction"]
         fl = [r for r in robots if r["role"] == "follower"]
         metrics["worst_gap_rms_error_m"] = max(r["gap_rms_error_m"] for r in fl)
-        metrics["robot_collisions"] = sum(r.counters.robot_collisions for r in world.robots)
+        metrics["robot_collisions"] = world.robot_contacts
         return RunResult(status="ok", metrics=metrics, robots=robots,
                          trajectories=recorder.rows() if run.record.trajectories else None, sim_time_s=world.env.now)
 

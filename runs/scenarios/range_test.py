@@ -18,7 +18,6 @@ physical link for ``testbed radio fit``.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import simpy
@@ -59,7 +58,16 @@ class RangeTestParams(Strict):
     @model_validator(mode="before")
     @classmethod
     def _radio_from_profile(cls, data):
-        return radio_over_profile(data, cls.model_fields["radio_profile"].default)
+        """The transmitter's power is ``pa_level``'s, written into ``radio.tx_power_dbm`` so that one column
+        says what was sent (the receivers never transmit)."""
+        if isinstance(data, dict) and isinstance(data.get("radio"), dict) and "tx_power_dbm" in data["radio"]:
+            raise ValueError("radio.tx_power_dbm: the transmitter's power is set by pa_level")
+        data = radio_over_profile(data, cls.model_fields["radio_profile"].default)
+        if isinstance(data, dict) and isinstance(data.get("radio"), dict):
+            level = data.get("pa_level", cls.model_fields["pa_level"].default)
+            if isinstance(level, int) and not isinstance(level, bool) and 3 <= level <= 31:
+                data = {**data, "radio": {**data["radio"], "tx_power_dbm": phy.pa_level_dbm(level)}}
+        return data
 
 
 def distances_m(p: RangeTestParams) -> np.ndarray:
@@ -106,8 +114,8 @@ class RangeTestScenario:
         env = simpy.Environment()
         config = self.config(p)
         net = RadioNetwork(env, config, streams.get, record=run.record.messages)
-        power = phy.pa_level_dbm(p.pa_level)
-        net.add_node(TRANSMITTER, (0.0, 0.0, p.height_m), replace(config, tx_power_dbm=power))
+        power = config.tx_power_dbm
+        net.add_node(TRANSMITTER, (0.0, 0.0, p.height_m), config)
         distances = distances_m(p)
         for k, d in enumerate(distances):
             net.add_node(k + 1, (float(d), 0.0, p.height_m))
@@ -122,10 +130,10 @@ class RangeTestScenario:
         sent = net.counters[TRANSMITTER].sent
         received = np.array([net.counters[k + 1].received for k in range(count)])
         prr = received / max(sent, 1)
-        robots = [{"robot": k + 1, "distance_m": float(d), "pa_level": p.pa_level, "tx_power_dbm": power,
+        robots = [{"robot": k + 1, "distance_to_transmitter_m": float(d), "pa_level": p.pa_level, "tx_power_dbm": power,
                    "sent": sent, "received": int(r), "prr": float(q), "link": f"{run.replicate}:{k + 1}"}
                   for k, (d, r, q) in enumerate(zip(distances, received, prr, strict=True))]
-        metrics = {"tx_power_dbm": power, "sent": sent, "mean_prr": float(prr.mean()),
+        metrics = {"sent": sent, "mean_prr": float(prr.mean()),
                    "d50_m": d50_m(distances, prr),
                    "on_air": net.macs[TRANSMITTER].transmitted}
         return RunResult(status="ok", metrics=metrics, robots=robots, sim_time_s=float(env.now),

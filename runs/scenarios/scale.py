@@ -110,7 +110,7 @@ class ScaleScenario:
             "sim_time_s": world.env.now,
             "table_x_m": arena.area_m[0], "table_y_m": arena.area_m[1],
             "mean_distance_m": float(np.mean([r["distance_m"] for r in rows])),
-            "robot_collisions": sum(r["robot_collisions"] for r in rows),
+            "robot_collisions": world.robot_contacts,
             "wall_collisions": sum(r["wall_collisions"] for r in rows),
             "mean_beacons_heard_per_robot_s": float(np.mean(heard_total)) / max(world.env.now, 1e-9),
         }
