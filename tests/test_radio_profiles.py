@@ -43,7 +43,7 @@ def test_generic_profile_gives_the_results_made_before_profiles_byte_for_byte(tm
     _, params = columns_of(out / "params.csv")
     for table in ("runs", "robots"):
         old_columns, old_rows = columns_of(DATA / f"lamp_golden_{table}.csv")
-        new_columns, new_rows = columns_of(out / f"{table}.csv")
+        _, new_rows = columns_of(out / f"{table}.csv")
         if table == "runs":
             new_rows = [{**p, **r} for r, p in zip(new_rows, params, strict=True)]
             for row in old_rows:

@@ -18,6 +18,8 @@ physical link for ``testbed radio fit``.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from typing import ClassVar
 
 import numpy as np
 import simpy
@@ -39,19 +41,27 @@ class RangeTestParams(Strict):
     pa_level: int = Field(7, ge=3, le=31)
     """CC2420 PA_LEVEL of the transmitter (3: -25 dBm ... 31: 0 dBm)."""
     packets: int = Field(250, ge=1)
+    """Broadcasts the transmitter sends (seed 002: 250)."""
     rate_hz: float = Field(2.0, gt=0)
+    """Broadcasts per second (seed 002: 2)."""
     receivers: int = Field(16, ge=1)
+    """Receivers on the line."""
     first_m: float = Field(1.25, gt=0)
+    """Distance of the first receiver from the transmitter."""
     spacing_m: float = Field(1.25, gt=0)
+    """Distance between neighbouring receivers."""
     distances_m: list[float] | None = None
     """Explicit receiver distances; overrides ``receivers``, ``first_m`` and ``spacing_m``."""
     payload_bytes: int = Field(20, ge=0)
+    """MAC payload of each broadcast."""
     height_m: float = Field(0.05, ge=0)
+    """Antenna height of every node above the floor."""
     radio_profile: str = "generic"
     """Every node's radio profile (``radio/profiles/``, or a .toml path): ``epuck_board`` for seed 002's
     boards (``runs/experiments/range_test_epuck.toml``)."""
     radio: RadioConfig = RadioConfig()
-    """``radio_profile``'s values with whatever ``[params.radio]`` sets over them."""
+    """``radio_profile``'s values with whatever ``[params.radio]`` sets over them; ``tx_power_dbm`` is
+    ``pa_level``'s."""
     radio_file: str | None = None
     """A parameter file (e.g. from ``testbed radio fit``) laid over the profile; ``[params.radio]`` over it."""
 
@@ -63,10 +73,14 @@ class RangeTestParams(Strict):
         if isinstance(data, dict) and isinstance(data.get("radio"), dict) and "tx_power_dbm" in data["radio"]:
             raise ValueError("radio.tx_power_dbm: the transmitter's power is set by pa_level")
         data = radio_over_profile(data, cls.model_fields["radio_profile"].default)
-        if isinstance(data, dict) and isinstance(data.get("radio"), dict):
-            level = data.get("pa_level", cls.model_fields["pa_level"].default)
-            if isinstance(level, int) and not isinstance(level, bool) and 3 <= level <= 31:
-                data = {**data, "radio": {**data["radio"], "tx_power_dbm": phy.pa_level_dbm(level)}}
+        if not isinstance(data, dict):
+            return data
+        level, radio = data.get("pa_level", cls.model_fields["pa_level"].default), data.get("radio")
+        if isinstance(level, int) and not isinstance(level, bool) and 3 <= level <= 31:  # else: pydantic says
+            if isinstance(radio, dict):
+                data = {**data, "radio": {**radio, "tx_power_dbm": phy.pa_level_dbm(level)}}
+            elif isinstance(radio, RadioConfig):
+                data = {**data, "radio": replace(radio, tx_power_dbm=phy.pa_level_dbm(level))}
         return data
 
 
@@ -88,6 +102,22 @@ def d50_m(distances: np.ndarray, prr: np.ndarray) -> float:
 class RangeTestScenario:
     name = "range_test"
     Params = RangeTestParams
+    metrics: ClassVar[dict[str, str]] = {
+        "sent": "Broadcasts the transmitter sent",
+        "mean_prr": "Packet reception ratio, mean over the receivers",
+        "d50_m": "Where the reception ratio first falls through 0.5 along the line (linear interpolation; empty "
+                 "if it never does)",
+        "on_air": "Broadcasts that went on the air (the rest failed channel access)"}
+    robot_columns: ClassVar[dict[str, str]] = {
+        "robot": "The receiver's node id (1, 2, ...; the transmitter is 0)",
+        "distance_to_transmitter_m": "The receiver's distance from the transmitter",
+        "pa_level": "The transmitter's CC2420 PA_LEVEL",
+        "tx_power_dbm": "The transmitter's output power",
+        "sent": "Broadcasts sent",
+        "received": "Broadcasts this receiver received",
+        "prr": "received / sent",
+        "link": "replicate:receiver, the physical link (the same at every power of a replicate), for "
+                "`testbed radio fit`"}
 
     def arena(self, params: RangeTestParams) -> Arena:
         return Arena(area_m=(float(distances_m(params).max()) + 1.0, 1.0), lines=False)
