@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= results/lamp_small
 
-.PHONY: run test bench profile calibrate lint clean
+.PHONY: run test bench profile calibrate docs lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,9 @@ bench: $(VENV)/.installed
 
 calibrate: $(VENV)/.installed
 	$(BIN)/testbed radio calibrate --runs 100 --work results/radio_calibration
+
+docs: $(VENV)/.installed
+	$(BIN)/python -m runs.data_dictionary
 
 profile: $(VENV)/.installed
 	$(BIN)/python -m pip install --quiet -e '.[profile]'

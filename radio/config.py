@@ -22,9 +22,11 @@ class RadioConfig:
     reference_loss_db: float = 46.68
     """Loss at the reference distance (ns-3 LogDistancePropagationLossModel: Friis at 1 m, 2.4 GHz)."""
     reference_distance_m: float = 1.0
+    """Where ``reference_loss_db`` holds."""
     shadowing_sigma_db: float = 4.0
     """Static log-normal shadowing per link (Castalia 4 dB; TOSSIM 3 dB)."""
     shadowing_symmetric: bool = True
+    """One shadowing draw for both directions of a link (false: one each way)."""
     fading_sigma_db: float = 0.0
     """Optional temporal fading: an independent Gaussian (dB) per frame and link."""
     board_sigma_db: float = 0.0
@@ -43,26 +45,32 @@ class RadioConfig:
     capture: bool = False
     """If true, a frame stronger by ``capture_threshold_db`` than the one being received takes over."""
     capture_threshold_db: float = 3.0
+    """How much stronger a frame must be to capture the receiver (with ``capture``)."""
     # --- node --------------------------------------------------------------------
     tx_power_dbm: float = 0.0
-    """CC2420 PA_LEVEL 31; see ``radio.phy.pa_level_dbm``."""
+    """Transmit power (0 dBm: the CC2420 at PA_LEVEL 31; see ``radio.phy.pa_level_dbm``)."""
     tx_gain_db: float = 0.0
     """Antenna and board gain on transmit (dBi; negative is a loss: a detuned antenna, a lossy layout)."""
     rx_gain_db: float = 0.0
     """Antenna and board gain on receive, applied to every signal the node hears (wanted, interfering
     and what CCA measures), not to its thermal noise: a loss before the receiver."""
     antenna_height_m: float = 0.05
+    """Height of the antenna above the floor (distances are 3-D)."""
     # --- MAC ---------------------------------------------------------------------
     mac: Literal["csma", "tinyos2"] = "tinyos2"
     """``csma``: unslotted 802.15.4 CSMA-CA; ``tinyos2``: the TinyOS-2 CC2420 backoff the boards ran."""
     payload_limit_bytes: int = 28
     """TinyOS-2 TOSH_DATA_LENGTH."""
     queue_limit: int = 8
+    """Frames a node's MAC queues; one more is a ``host_drop``."""
     unicast_retries: int = 3
     """macMaxFrameRetries."""
     min_be: int = 3
+    """macMinBE, the first CSMA backoff exponent (``csma``)."""
     max_be: int = 5
+    """macMaxBE (``csma``)."""
     max_csma_backoffs: int = 4
+    """macMaxCSMABackoffs: busy channel assessments before a ``channel_access_failure`` (``csma``)."""
     max_congestion_backoffs: int = 1000
     """TinyOS-2 retries congestion backoff without limit; a bound keeps a jammed run finite."""
     # --- host --------------------------------------------------------------------

@@ -40,9 +40,13 @@ class OnboardCamera:
     """Seed 001's CSI camera: 70 degree field of view, 640 x 480 at 30 fps; mount approximate."""
 
     width_px: int = 640
+    """Image width (seed 001: 640)."""
     height_px: int = 480
+    """Image height (seed 001: 480)."""
     hfov_deg: float = 70.0
+    """Horizontal field of view (seed 001: 70 degrees)."""
     fps: float = 30.0
+    """Frames per second (seed 001: 30)."""
     height_m: float = 0.12
     """Lens height above the floor (approximate for the Osoyoo car)."""
     offset_m: float = 0.1

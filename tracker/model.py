@@ -28,13 +28,19 @@ from tracker.frames import Track, TrackerFrame
 @dataclass(frozen=True)
 class AnalyticTrackerParams:
     position_sigma_m: float = 0.001
+    """Gaussian error of each reported coordinate (before the packets' 1 cm quantization)."""
     dropout_prob: float = 0.0
+    """Chance that a robot standing alone is missing from a frame."""
     contact_dropout_prob: float = 0.5
+    """Chance that a robot touching another is missing from a frame (merged blobs are not found)."""
     contact_distance_m: float = 0.076
     """Centre distance under which robots count as touching (e-puck diameter + 5 mm)."""
     latency_s: float = 0.1
+    """From capture to the frame's delivery to the basestation."""
     heading: bool = False
+    """Whether frames report headings (SwisTrack's blob tracking gives positions only)."""
     heading_sigma_rad: float = 0.02
+    """Gaussian error of a reported heading."""
 
     def __post_init__(self) -> None:
         for name in ("dropout_prob", "contact_dropout_prob"):

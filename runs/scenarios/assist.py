@@ -46,7 +46,7 @@ success rate, whether the leader made it home, the failures diagnosed.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -58,6 +58,7 @@ from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
 from runs.scenarios.base import RunResult
+from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.fiducial_camera import FiducialCamera
@@ -95,21 +96,63 @@ ROBOT_HEIGHT_M = 0.4
 
 class AssistParams(Strict):
     assignment: int = Field(0, ge=0, lt=len(ASSIGNMENTS))
+    """Which team and deployment positions (``ASSIGNMENTS``: four single, three two-robot deployments)."""
     fault: Literal["none", "leader_camera", "simple_motor", "lost_robot", "localization_drift", "radio",
                    "blocked_doorway"] = "none"
+    """The fault injected (see the module's docstring)."""
     fault_at_s: float = Field(0.0, ge=0)
+    """When it strikes (for simple_motor: this long after robot 1 enters Short-Dist-Navigate)."""
     command_s: float = Field(1.0, gt=0, le=5)
     """The paper's s: 0.5 to 3 s."""
     tolerance_m: float = Field(0.25, gt=0)
+    """The leader stops commanding a robot this close to its target."""
     close_enough_m: float = Field(1.0, gt=0)
+    """After a robot's failure, it takes up its sensor role anyway if this close to its target."""
     follow_m: float = Field(0.8, gt=0)
+    """The gap a chaining simple robot keeps to the robot ahead."""
     camera: OnboardCamera = OnboardCamera(width_px=160, height_px=120, hfov_deg=55.0, height_m=0.25, offset_m=0.12,
                                           noise_std=2.0)
+    """The simple robots' crude CMUcam-like camera (approximate)."""
 
 
 class AssistScenario:
     name = "assist"
     Params = AssistParams
+    metrics: ClassVar[dict[str, str]] = {
+        "stop_reason": "Why the run ended: `mission_over` (the leader finished its mission) or `duration`",
+        "mission_time_s": "Simulated time when the run ended",
+        "team_size": "Simple robots to deploy",
+        "deployed": "Simple robots deployed in their sensor role",
+        "success_rate": "deployed / team_size",
+        "all_deployed": "Whether every one was",
+        "leader_home": "Whether the leader made it back home",
+        "leader_state": "The leader's state at the end (`done` when its mission ended)",
+        "failures": "The failures the leader diagnosed, `kind@robot` separated by `;`",
+        "replans": "Paths the leader planned again (a blocked way)",
+        "plans": "Paths the leader planned",
+        "relocalizations": "Wide-search relocalizations after diagnosed drift",
+        "crowded_scans": "Laser scans the leader's matcher set aside (too many readings off the map)",
+        "leader_localization_error_m": "Distance between the leader's own estimate of its position and the truth",
+        "malformed_frames": "Radio frames the robots could not decode and dropped"}
+    robot_columns: ClassVar[dict[str, str]] = {
+        **pick(ROBOT, "robot"),
+        "role": "`leader` on the leader's row (its other columns are distance_m and wall_collisions)",
+        "target_x_m": "The robot's deployment position, x", "target_y_m": "Its deployment position, y",
+        "deployed": "Whether it ended in its sensor role",
+        "failure": "The first failure the leader diagnosed for it (empty: none): cant_detect_marker, "
+                   "communication_failure, leader_camera_failure, localization_drift, lost_simple_robot, "
+                   "simple_motor_failure",
+        "final_error_m": "Distance from its target at the end",
+        "placement_error_m": "Distance from its target when it took up its sensor role (empty: never)",
+        "deploy_time_s": "From Short-Dist-Navigate to Sensor-Net-Deploy-Ready (empty: not reached)",
+        "state": "The simple robot's state at the end",
+        "chaining_ok": "Table II, chaining: the leader saw it following before Short-Dist-Navigate",
+        "marker_detection_ok": "Table II, marker detection",
+        "communication_ok": "Table II, communication",
+        "localization_ok": "Table II, localization",
+        "navigation_ok": "Table II, navigation: Short-Dist-Navigate began",
+        "path_planning_ok": "Table II, path planning: the leader never failed to plan",
+        **pick(ROBOT, "distance_m", "wall_collisions")}
 
     def arena(self, p: AssistParams) -> Arena:
         obstacles = (DOORWAY_BLOCK,) if p.fault == "blocked_doorway" else ()

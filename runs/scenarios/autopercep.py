@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import ClassVar
 
 import cv2
 import numpy as np
@@ -32,6 +33,7 @@ from pydantic import Field
 
 from runs.results import csv_bytes
 from runs.scenarios.base import RunResult
+from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.onboard_camera import OnboardCamera, render
@@ -49,7 +51,9 @@ WALL_HEIGHT_M = 0.5
 
 class AutoPercepParams(Strict):
     robots: int = Field(5, ge=2)
+    """Osoyoo cars in the arena (seed 001: five; seven for the generalisation set)."""
     arena_m: tuple[float, float] = (4.0, 3.0)
+    """The walled arena (seed 001: 3 x 4 m)."""
     cruise_m_s: float = Field(0.2, gt=0)
     """Seed 001: the cars drive at 20-35 cm/s."""
     turn_rate_hz: float = Field(0.2, ge=0)
@@ -61,15 +65,21 @@ class AutoPercepParams(Strict):
     frame_jitter_s: float = Field(0.002, ge=0)
     """Standard deviation of camera timestamps around the capture time (approximate)."""
     mocap_rate_hz: float = Field(100.0, gt=0)
+    """MoCap records per second (seed 001: 100 Hz)."""
     mocap_sigma_m: float = Field(0.0005, ge=0)
     """Qualisys-class systems reach sub-millimetre error (approximate)."""
     mocap_dropout_prob: float = Field(0.01, ge=0, le=1)
     """A robot missing from one MoCap record (approximate)."""
     window_s: float = Field(0.005, gt=0)
+    """A frame is kept only if a complete MoCap record lies closer in time than this (seed 001: 5 ms)."""
     occlusion_deg: float = Field(5.0, ge=0)
+    """A neighbour hidden behind a nearer one within this bearing is not labelled visible."""
     max_neighbours: int = Field(4, ge=1)
+    """Label slots per frame (the nearest visible neighbours first)."""
     jpeg_quality: int = Field(90, ge=10, le=100)
+    """Quality of the stored JPEG images."""
     camera: OnboardCamera = OnboardCamera()
+    """Every robot's onboard camera."""
 
 
 class MocapController:
@@ -115,6 +125,25 @@ class MocapController:
 class AutoPercepScenario:
     name = "autopercep"
     Params = AutoPercepParams
+    metrics: ClassVar[dict[str, str]] = {
+        **pick(METRIC, "sim_time_s"),
+        "frames": "Camera frames stored (every save_every-th), all robots",
+        "frames_kept": "Frames with a complete MoCap record within window_s: the dataset's rows",
+        "kept_fraction": "frames_kept / frames",
+        "mean_visible": "Mean number of neighbours labelled visible in a kept frame",
+        **{f"frames_with_{k}_visible": f"Kept frames with {k} neighbours visible (one column for each count "
+                                       "up to max_neighbours)" for k in range(5)},
+        "mean_label_distance_m": "Mean distance of the labelled neighbours",
+        "image_mb": "Size of the stored images"}
+    robot_columns: ClassVar[dict[str, str]] = {**pick(ROBOT, "robot"),
+                                               "frames": "Frames this robot's camera stored",
+                                               "frames_kept": "Of those, kept in the dataset"}
+    files: ClassVar[dict[str, str]] = {
+        "datasets/RUN/images/rROBOT_FRAME.jpg": "The stored camera frames",
+        "datasets/RUN/labels.csv": "One row per kept frame: image, robot, camera and MoCap times, their "
+                                   "mismatch (ms), the number visible, and per neighbour slot its id, position in the "
+                                   "camera's frame and whether the slot is filled (tracker.labels.label_columns)",
+        "datasets/RUN/stats.json": "Frames, kept, label counts and a distance histogram (0.25 m bins)"}
 
     def arena(self, p: AutoPercepParams) -> Arena:
         return Arena(area_m=p.arena_m, lines=False, table_margin_m=0.0)

@@ -6,13 +6,14 @@ broadcasts once per ``beacon_period_s`` and counts what it hears.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import Field
 
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS, RadioNetwork
 from runs.scenarios.base import RunResult, make_agent
+from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.placement import capacity, random_poses
@@ -25,15 +26,22 @@ PlatformName = Literal["epuck", "khepera4", "thymio2", "gritsbot", "pioneer"]
 
 class AvoidParams(Strict):
     robots: int = Field(10, ge=1)
+    """How many robots, placed at random without overlap inside the marked area."""
     platform: PlatformName = "epuck"
+    """The robot model (``testbed.platforms``)."""
     area_m: tuple[float, float] = (1.5, 0.9)
     """Marked area inside the boundary lines (seed 002: 150 x 90 cm)."""
     controller: Literal["avoid", "beacon"] = "avoid"
+    """``avoid``: drive straight, and on IR contact or a boundary line back off and turn away at random
+    (``agents.avoid``); ``beacon``: the same, and a broadcast every ``beacon_period_s``."""
     beacon_period_s: float = Field(1.0, gt=0)
+    """How often the ``beacon`` controller broadcasts."""
     radio: RadioConfig | None = None
     """None: no radio. A table (even empty, ``[params.radio]``) puts every robot on the air."""
     sensor_noise: bool = True
+    """Noise on the proximity, floor and encoder readings (the platform's measured spreads)."""
     physics_dt_s: float = Field(0.01, gt=0, le=0.05)
+    """The physics step."""
 
 
 def placement_bounds(arena: Arena) -> tuple[float, float, float, float]:
@@ -43,6 +51,17 @@ def placement_bounds(arena: Arena) -> tuple[float, float, float, float]:
 class AvoidScenario:
     name = "avoid"
     Params = AvoidParams
+    metrics: ClassVar[dict[str, str]] = {
+        **pick(METRIC, "sim_time_s", "mean_distance_m", "robot_collisions", "wall_collisions"),
+        "max_outside_area_m": "How far any robot got outside the marked area (0: none left it)",
+        **pick(METRIC, "frames_sent", "frames_received"),
+        "frames_lost_collision": "Frames lost at a receiver to a collision or a busy receiver, summed over robots "
+                                 "(with a radio)"}
+    robot_columns: ClassVar[dict[str, str]] = {
+        **pick(ROBOT, "robot", "platform", "distance_m", "robot_collisions", "wall_collisions"),
+        "max_outside_area_m": "How far this robot got outside the marked area",
+        **pick(ROBOT, "final_x_m", "final_y_m", "final_heading_rad", "frames_sent", "frames_received"),
+        "frames_collided": "Frames this robot lost to a collision or a busy receiver (with a radio)"}
 
     def arena(self, params: AvoidParams) -> Arena:
         return Arena(area_m=params.area_m)

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 import pymunk
@@ -62,6 +62,7 @@ from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
 from runs.scenarios.base import RunResult
+from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import MOVABLE, Arena, MovableObject
 from testbed.column_camera import ColumnCamera, Face, box_faces, render
@@ -78,30 +79,45 @@ BOX_BGR, GOAL_BGR, WALL_BGR, ROBOT_BGR = (60, 110, 150), (40, 200, 40), (170, 17
 
 class BoxParams(Strict):
     experiment: Literal["A", "B", "C", "D", "E"] = "A"
+    """The thesis' layout (Sec. 5.3; see the module's docstring)."""
     box_length_m: float = Field(33 * INCH, gt=0)
+    """The box's length (thesis: 33 in)."""
     box_width_m: float = Field(4.4 * INCH, gt=0)
+    """Its width (thesis: 4.4 in)."""
     box_height_m: float = Field(7.2 * INCH, gt=0)
+    """Its height (thesis: 7.2 in)."""
     box_mass_kg: float = Field(0.3, gt=0)
+    """Its mass (not in the thesis: a cardboard box, approximate)."""
     box_floor_friction: float = Field(0.4, ge=0)
+    """Coulomb friction between box and floor (approximate)."""
     marker_m: float | None = None
     """Marker square's side: 4.5 in, and 6 in cubes in experiment C (the thesis: "larger", no size)."""
     goal_m: tuple[float, float] = (7.1 * INCH, 6.8 * INCH)
+    """The goal box's footprint (thesis: 7.1 x 6.8 in)."""
     goal_height_m: float = Field(0.15, gt=0)
+    """The goal box's height (approximate)."""
     stop_within_px: float | None = None
     """Stop when the box centre is this close to the goal in the Observer's image (B: 160, C: 40; D, E: 160)."""
     observer_height_m: float = Field(9.5 * 12 * INCH, gt=0)
+    """The Observer camera's height above the floor (thesis: 9.5 ft)."""
     observer_back_m: float | None = None
     """Camera offset outside the arena's corner (2.5 m for Arena 1, 3 m for Arena 2, so the floor is in view)."""
     observer_fps: float = Field(2.0, gt=0, le=30)
     """Frames the Observer segments and sends per second (the thesis does not say: approximate)."""
     observer_noise: float = Field(2.0, ge=0)
+    """Gaussian pixel noise of the Observer's images (0-255 scale)."""
     control_period_s: float = Field(0.1, gt=0)
+    """The pushers' control tick (and their cameras' frame period; approximate)."""
     delta_tau_px: float = Field(30.0, gt=0)
+    """Below this misalignment (Observer pixels) the robots push together, else they align the box first."""
     push_limits_s: tuple[float, float] = (4.0, 6.0)
     """Tmin and Tmax of the cooperative push (the thesis studies 4-6 s against 5-8 s)."""
     push_s_per_px: float = Field(0.02, gt=0)
+    """A cooperative push lasts this much per pixel of the box's distance to the goal, within push_limits_s."""
     align_push_s: float = Field(2.0, gt=0)
+    """Length of one aligning push (approximate)."""
     wait_timeout_s: float = Field(10.0, gt=0)
+    """A robot waiting for its partner backs off after this long."""
 
 
 def rectangle(centre, length, width, angle) -> np.ndarray:
@@ -122,6 +138,28 @@ def marker_squares(corners: np.ndarray, marker_m: float) -> tuple[np.ndarray, np
 class BoxTransportScenario:
     name = "box_transport"
     Params = BoxParams
+    metrics: ClassVar[dict[str, str]] = {
+        "stop_reason": "`goal` (the box touched the goal), `goal_px` (within stop_within_px in the Observer's "
+                       "image) or `duration` (the run's duration ran out: status timeout)",
+        "completion_time_s": "When the box reached the goal (empty on a timeout)",
+        "path_efficiency": "(start distance - end distance to the goal) / distance the box centre travelled",
+        "angular_displacement_deg": "Angle between the box's axis at the start and at the end",
+        "cumulative_angular_displacement_deg": "Sum of the box's turns between once-a-second samples",
+        "final_distance_m": "Distance between box and goal centres at the end",
+        "start_distance_m": "The same at the start",
+        "box_travel_m": "Distance the box centre travelled (once-a-second samples)",
+        "final_distance_px": "Box to goal distance in the Observer's last complete frame",
+        "path_efficiency_px": "path_efficiency measured in the Observer's frames, as the thesis does",
+        "observer_frames": "Frames the Observer segmented and sent",
+        "observer_incomplete_frames": "Of those, frames in which the box or the goal was not found",
+        "cooperative_pushes": "Cooperative pushes begun, both robots",
+        "align_pushes": "Aligning pushes begun, both robots",
+        "malformed_frames": "Radio frames the pushers could not decode and dropped, both robots"}
+    robot_columns: ClassVar[dict[str, str]] = {
+        **pick(ROBOT, "robot", "distance_m"),
+        **{f"{state}_s": f"Time this robot spent in the `{state}` behaviour" for state in STATES},
+        **{f"{state}_entries": f"Times it entered `{state}`" for state in STATES},
+        **pick(ROBOT, "robot_collisions")}
 
     def arena_size(self, p: BoxParams) -> tuple[float, float]:
         return ARENAS[2 if p.experiment == "C" else 1]

@@ -20,6 +20,7 @@ the paper (approximate).
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from pydantic import Field
@@ -28,28 +29,59 @@ from agents.caging import CagingFollowerAgent, CagingHeadAgent, CagingTailAgent
 from agents.chain_estimator import absolute, relative
 from runs.scenarios.base import RunResult
 from runs.scenarios.chain import Chain, ChainParams, head_schedule, period_of, scale_of, trained_nets
+from runs.scenarios.columns import METRIC, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.recording import TrajectoryRecorder
 
 
 class CagingParams(Strict):
     robots: int = Field(6, ge=4, le=12)
+    """Robots in the chain (seed 000's Fig. 2: six)."""
     assist: bool = True
+    """Whether the Tail circles the object once it infers caging (false: it only follows)."""
     object_radius_m: float = Field(0.04, gt=0)
+    """The virtual object's radius (GRITSBot scale; approximate)."""
     window_steps: int = Field(150, ge=5)
+    """Steps of the Tail's estimates over which it looks for the Head's turn."""
     turn_threshold_rad: float = Field(0.35, gt=0)
+    """A turn of the estimated Head path larger than this means the Head is circling."""
     k_radial: float = Field(2.0, gt=0)
+    """Gain pulling a circling robot onto the cage circle."""
     k_object: float = Field(2.0, gt=0)
+    """Gain of the Followers' potential field off the object."""
     radial_tolerance_m: float = Field(0.03, gt=0)
+    """Caged needs every robot this close to the cage circle at the end (GRITSBot scale)."""
     max_gap_deg: float = Field(120.0, gt=0, le=360)
+    """Caged needs no angular gap between neighbours around the object larger than this."""
     heading_noise_rad: float = Field(0.001, ge=0)
     """The estimator's training heading noise (``ChainParams.heading_noise_rad``)."""
     chain: ChainParams = ChainParams(mode="estimate", head_v_m_s=0.02)
+    """The chain's own parameters (spacing, gains, platform, training); mode and robots are set by caging."""
 
 
 class CagingScenario:
     name = "caging"
     Params = CagingParams
+    metrics: ClassVar[dict[str, str]] = {
+        **pick(METRIC, "sim_time_s"),
+        "caged": "Every robot within radial_tolerance_m of the cage circle and no gap over max_gap_deg, at the end",
+        "max_gap_deg": "The largest angular gap between neighbours around the object at the end",
+        "mean_radial_error_m": "Mean distance of the robots from the cage circle at the end",
+        "max_radial_error_m": "Largest such distance",
+        **{f"{event}_s": f"When {what} (empty: never)" for event, what in (
+            ("head_found_object", "the Head first sensed the object"),
+            ("head_met_tail", "the Head sensed the Tail"),
+            ("tail_found_object", "the Tail first sensed the object"),
+            ("tail_inferred_caging", "the Tail inferred from its estimates that the Head circles"),
+            ("tail_met_head", "the Tail sensed the Head"))},
+        "object_centre_estimate_error_m": "Distance between the Tail's estimate of the object's centre, in the "
+                                          "world, and the centre (empty: no inference)",
+        **pick(METRIC, "robot_collisions"),
+    }
+    robot_columns: ClassVar[dict[str, str]] = {"chain_index": "Place in the chain: 1 is the Tail",
+                     "role": "`tail`, `follower` or `head`",
+                     "final_radius_m": "Distance from the object's centre at the end",
+                     "radial_error_m": "Distance from the cage circle at the end"}
 
     def check(self, p: CagingParams) -> None:
         cage = p.robots * p.chain.d_m / (2 * math.pi)

@@ -32,7 +32,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -46,6 +46,7 @@ from radio.config import RadioConfig
 from radio.network import RadioNetwork
 from runs.results import csv_bytes
 from runs.scenarios.base import RunResult
+from runs.scenarios.columns import METRIC, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.platforms import PLATFORMS
@@ -62,29 +63,44 @@ K_T_VALUES = (10.0, 20.0, 30.0, 40.0)
 
 class ChainParams(Strict):
     mode: Literal["dataset", "estimate"] = "dataset"
+    """``dataset``: training data from a 3-robot chain; ``estimate``: the Tail's estimator on an n-robot chain."""
     robots: int = Field(3, ge=3, le=12)
+    """Robots in the chain, Tail and Head included."""
     platform: Literal["gritsbot", "epuck", "thymio2"] = "gritsbot"
+    """The robot model; arena, spacing, sensor radius and speed scale with its diameter."""
     d_m: float = Field(0.08, gt=0)
+    """The chain's spacing d in the motion rules (GRITSBot scale; approximate)."""
     k_f: float = Field(30.0, gt=0)
+    """The Followers' gain k_f (approximate)."""
     k_t: float = Field(20.0, gt=0)
+    """The Tail's gain k_t (approximate)."""
     head_v_m_s: float = Field(0.015, gt=0)
+    """The Head's forward speed (GRITSBot scale)."""
     head_omega_rad_s: float = 0.0
+    """The Head's constant turn rate in ``dataset`` mode."""
     path: Literal["straight", "curve"] = "straight"
+    """The Head's path in ``estimate`` mode."""
     curve_omega_rad_s: float = 0.2
     """The curve: turn at this rate for steps 200-400, back for 400-600, then straight (approximate)."""
     sensor_radius_m: float = Field(0.12, gt=0)
+    """Range of the range-and-bearing sensor (seed 000: 0.12 m)."""
     sensor_sigma_m: float = Field(0.0, ge=0)
     """Range-and-bearing noise (seed 000's reliability test: 0.001 on every input)."""
     noise_replicas: int = Field(5, ge=1)
+    """Noisy copies of every step in the dataset (seed 000: five)."""
     noise_sigma_m: float = Field(0.001, ge=0)
+    """Noise on each position of the replicas (seed 000: 0.001)."""
     heading_noise_rad: float = Field(0.001, ge=0)
     """Noise on the headings of the replicas. Seed 000 adds N(0, 0.001^2) to each datum; with that, the
     Tail's heading recursion drifts (about 1e-3 rad per step) and the estimates with it. Larger heading
     noise (0.05) teaches the networks to read a follower's heading from its displacement as well, which
     stops the drift: a deviation from the paper, kept as a parameter and compared in chain_estimate.toml."""
     training_seed: int = 0
+    """Seed of the estimator's training (``estimate`` mode), apart from the run's seed."""
     training_steps: int = Field(800, ge=10)
+    """Steps of each of the 20 training treatments (seed 000: 800)."""
     epochs: int = Field(500, ge=1)
+    """Training epochs of each network."""
     comm_every_steps: int = Field(0, ge=0)
     """0: no communication; seed 000's variant: 150."""
     accuracy_m: float = Field(0.03, gt=0)
@@ -221,6 +237,34 @@ def trained_nets(p_json: str) -> ChainNets:
 class ChainScenario:
     name = "chain"
     Params = ChainParams
+    metrics: ClassVar[dict[str, str]] = {
+        **pick(METRIC, "sim_time_s"),
+        "steps": "Control steps run (every robot ticks once per step)",
+        "samples": "Dataset rows written (``dataset``: steps times noise_replicas)",
+        "mean_gap_tail_m": "Mean distance between the Tail and the Follower (``dataset``)",
+        "mean_gap_head_m": "Mean distance between the Follower and the Head (``dataset``)",
+        "head_travel_m": "How far the Head got from its start (``dataset``)",
+        "head_mean_error_m": "Mean error of the Tail's estimate of the Head's position (``estimate``)",
+        "head_max_error_m": "Largest such error (``estimate``)",
+        "head_accurate_fraction": "Share of the Head's estimates closer than accuracy_m (``estimate``)",
+        "all_accurate_fraction": "The lowest such share over the estimated robots (``estimate``)",
+        "comm_frames_received": "True-pose broadcasts received (``estimate`` with comm_every_steps)",
+    }
+    robot_columns: ClassVar[dict[str, str]] = {
+        "chain_index": "Place in the chain: 1 is the Tail, ``robots`` the Head (``estimate``; one row per "
+                       "estimated robot, from 3)",
+        "role": "`follower2`, ... or `head`",
+        "estimates": "Steps on which the Tail had an estimate of this robot",
+        "first_step": "The first such step (-1: none)",
+        "mean_error_m": "Mean distance between estimate and truth, in the Tail's frame",
+        "max_error_m": "Largest such distance",
+        "accurate_fraction": "Share of estimates closer than accuracy_m",
+    }
+    files: ClassVar[dict[str, str]] = {
+        "datasets/RUN.csv": "``dataset``: every step's true poses (x1..theta3, per noise replicate), the Tail-frame "
+                            "features (f_*) and targets (target_*) of agents.chain_estimator",
+        "estimates/RUN.csv": "``estimate``: per step and estimated robot, the estimate and the truth in the Tail's "
+                             "frame and their distance (error_m)"}
 
     def check(self, p: ChainParams) -> None:
         if p.d_m >= p.sensor_radius_m:

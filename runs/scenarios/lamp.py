@@ -35,7 +35,7 @@ The basestation stands where seed 002 puts it, with the tracking computer
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -47,6 +47,7 @@ from radio.network import MESSAGE_COLUMNS, RadioNetwork
 from radio.profiles import node_config
 from runs.configurations import load_configurations, place
 from runs.scenarios.base import RunResult, check_profiles, make_agent, radio_over_profile
+from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.placement import capacity, random_poses
@@ -62,24 +63,40 @@ from tracker.service import PositionBroadcaster
 
 class LampParams(Strict):
     scheme: Literal["direct", "relayed"] = "direct"
+    """How tracker packets reach the robots: ``direct`` from the basestation, ``relayed`` by robot ``relay``."""
     first: str = "triangle"
+    """The configuration of phase 1 (test class 1), a shape of ``configurations_file``."""
     second: str = "circle"
+    """The configuration of phase 2 (test class 2), built ``offset_m`` from the first."""
     robots: int = Field(10, ge=1, le=255)
+    """How many e-pucks (seed 002: 10)."""
     configurations_file: str | None = None
     """A TOML file of shapes (default runs/configurations.toml)."""
     anchor_m: tuple[float, float] = (0.45, 0.45)
+    """Where the first configuration's anchor stands on the table (x, y)."""
     offset_m: tuple[float, float] = (0.6, 0.0)
+    """How far the second configuration is moved from the first (seed 002's class 2: 60 cm)."""
     random_phase_s: float = Field(30.0, ge=0)
+    """Phase 0: obstacle avoidance from a random placement (seed 002: 30 s)."""
     phase_timeout_s: float = Field(300.0, gt=0)
+    """A phase not complete after this long ends the run as ``timeout``."""
     fill_tolerance_m: float = Field(0.03, gt=0)
+    """A position counts as filled with a robot's centre this close to it (ground truth)."""
     tracker: Literal["analytic", "image"] = "analytic"
+    """``analytic``: positions with noise and dropouts (``tracker_params``); ``image``: rendered camera
+    frames through the SwisTrack-like pipeline (slower)."""
     tracker_rate_hz: float = Field(10.0, gt=0)
+    """Tracker frames per second; the basestation sends the latest every ``packet_period_s``."""
     tracker_params: AnalyticTrackerParams = AnalyticTrackerParams()
+    """The analytic tracker's errors (``testbed tracker calibrate`` measures them on the image tracker)."""
     tracker_file: str | None = None
     """A ``testbed tracker calibrate`` output loaded over ``tracker_params``."""
     packet_period_s: float = Field(1.0, gt=0)
+    """How often the basestation broadcasts the positions (seed 002: about 1 Hz)."""
     packet_jitter_s: float = Field(0.05, ge=0)
+    """Random spread of each broadcast's time (the tracking computer's timing is not exact)."""
     basestation_m: tuple[float, float, float] = (2.5, 1.9, 0.75)
+    """The basestation's antenna (x, y, height): by default 1 m beyond a table corner, on a desk."""
     radio_profile: str = "epuck_board"
     """The robots' radio profile (``radio/profiles/``, or a .toml path): the e-puck radio board in seed
     002's room, calibrated to the paper's reception figures; ``generic`` for the radio's defaults."""
@@ -90,6 +107,7 @@ class LampParams(Strict):
     radio_file: str | None = None
     """A parameter file (e.g. from ``testbed radio fit``) laid over the profile; ``[params.radio]`` over it."""
     relay: int = Field(0, ge=0)
+    """The relaying robot's id (``relayed``)."""
     handover: bool = False
     """Let another robot take over the relay role when relayed packets stop (not in the paper)."""
     handover_s: float = Field(3.0, gt=0)
@@ -101,7 +119,9 @@ class LampParams(Strict):
     robot_deaths: tuple[tuple[int, float], ...] = ()
     """(robot, time_s) pairs: the robot stops for good at that time."""
     relay_dies_s: float | None = None
+    """The relay stops for good at this time (empty: never)."""
     physics_dt_s: float = Field(0.01, gt=0, le=0.05)
+    """The physics step."""
 
     @field_validator("tracker_outages", "basestation_off")
     @classmethod
@@ -139,9 +159,50 @@ def table_side(x_m: float, arena: Arena, basestation_m: tuple[float, float, floa
     return "near" if (x_m >= middle) == (basestation_m[0] >= middle) else "far"
 
 
+def _phase_columns(what: str) -> dict[str, str]:
+    return {name.format(phase=phase): meaning.format(phase=label) for phase, label in
+            zip(PHASES, ("phase 0 (random)", "phase 1 (class 1)", "phase 2 (class 2)"), strict=True)
+            for name, meaning in what.items()}
+
+
 class LampScenario:
     name = "lamp"
     Params = LampParams
+    metrics: ClassVar[dict[str, str]] = {
+        "class1_time_s": "Phase 1's time, from the switch at the basestation to every position filled "
+                         "(empty: not completed)",
+        "class2_time_s": "Phase 2's time (empty: not completed)",
+        "class1_complete": "Whether phase 1 completed within phase_timeout_s",
+        "class2_complete": "Whether phase 2 completed",
+        "class1_filled": "Positions filled when phase 1 ended",
+        "class2_filled": "Positions filled when phase 2 ended (empty: not reached)",
+        **pick(METRIC, "sim_time_s"),
+        "packets_sent": "Tracker packets the basestation sent",
+        "mean_reception_ratio": "Mean over robots of reception_ratio (robots.csv)",
+        **pick(METRIC, "robot_collisions", "mean_distance_m"),
+        "class1_side": "`near` or `far`: the half of the table (nearer the basestation or not) the first "
+                       "configuration stands on",
+        "class2_side": "The half the second configuration stands on",
+        **_phase_columns({"reception_{phase}": "Mean over robots of their reception in {phase} (empty: the "
+                                               "phase was not reached)",
+                          "packets_sent_{phase}": "Tracker packets the basestation sent in {phase}"}),
+    }
+    robot_columns: ClassVar[dict[str, str]] = {
+        **pick(ROBOT, "robot"),
+        "is_relay": "Whether this robot was the relay (``relayed``)",
+        "reception_ratio": "Tracker packets that reached this robot by its scheme's path over the packets the "
+                           "basestation sent, whole run",
+        "packets_received": "Those packets, counted",
+        **pick(ROBOT, "distance_m", "robot_collisions", "wall_collisions", "alive"),
+        "mean_x_m": "The robot's mean position over the run, x", "mean_y_m": "Its mean position, y",
+        "mean_distance_to_basestation_m": "Its mean distance (on the floor) to the basestation",
+        **pick(ROBOT, "final_x_m", "final_y_m", "final_heading_rad"),
+        "final_side": "`near` or `far`: the half of the table it ended on",
+        **_phase_columns({"reception_{phase}": "Its reception in {phase}: packets received (by its scheme's "
+                                               "path) over packets sent then"}),
+        **_phase_columns({"{phase}_mean_distance_to_basestation_m": "Its mean distance to the basestation in "
+                                                                    "{phase}"}),
+    }
 
     def arena(self, params: LampParams) -> Arena:
         return Arena()

@@ -17,6 +17,7 @@ the detector's error against the true relative position of the predecessor
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from pydantic import Field
@@ -25,6 +26,7 @@ from agents.circle import CircleAgent
 from agents.follower import FollowerAgent
 from runs.scenarios.autopercep import ROBOT_HEIGHT_M, WALL_HEIGHT_M
 from runs.scenarios.base import RunResult
+from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.onboard_camera import OnboardCamera, render
@@ -36,20 +38,48 @@ from tracker.labels import to_robot_frame
 
 class LeaderFollowerParams(Strict):
     robots: int = Field(2, ge=2, le=6)
+    """The leader and its followers (seed 001: two and three)."""
     arena_m: tuple[float, float] = (4.0, 3.0)
+    """The walled arena (seed 001's 3 x 4 m)."""
     leader_speed_m_s: float = Field(0.15, gt=0)
+    """The leader's speed on its circle (seed 001: 0.15 m/s)."""
     circle_radius_m: float = Field(1.0, gt=0)
+    """The leader's circle (approximate: not in the paper)."""
     follow_distance_m: float = Field(0.6, gt=0)
     """Desired gap, centre to centre (approximate: the paper does not give it)."""
     kp: float = Field(0.73, gt=0)
+    """The followers' proportional gain K_p, in 1/s (seed 001's 73 read as cm/s per m; agents.follower)."""
     lookahead_m: float = Field(0.2, gt=0)
+    """Where ahead of the axle the followers' holonomic command is applied (agents.follower)."""
     warmup_s: float = Field(10.0, ge=0)
+    """Metrics start after this long, once the chain has formed."""
     camera: OnboardCamera = OnboardCamera()
+    """Every follower's onboard camera."""
 
 
 class LeaderFollowerScenario:
     name = "leader_follower"
     Params = LeaderFollowerParams
+    metrics: ClassVar[dict[str, str]] = {
+        **pick(METRIC, "sim_time_s"),
+        **{name.format(k=k): meaning.format(k=k) for k in range(1, 6) for name, meaning in (
+            ("follower{k}_gap_mean_abs_error_m", "Follower {k}'s gap_mean_abs_error_m (robots.csv)"),
+            ("follower{k}_gap_rms_error_m", "Follower {k}'s gap_rms_error_m"),
+            ("follower{k}_lost_fraction", "Follower {k}'s lost_fraction"))},
+        "worst_gap_rms_error_m": "The largest gap_rms_error_m over the followers",
+        **pick(METRIC, "robot_collisions")}
+    robot_columns: ClassVar[dict[str, str]] = {
+        **pick(ROBOT, "robot"),
+        "role": "`leader` or `follower`; a follower k follows robot k - 1",
+        "gap_mean_abs_error_m": "Mean absolute difference between the gap to the predecessor and follow_distance_m "
+                                "(ground truth, after warmup_s)",
+        "gap_rms_error_m": "Its root mean square",
+        "gap_max_error_m": "Its largest value",
+        "mean_gap_m": "Mean gap to the predecessor",
+        "detection_distance_error_m": "Mean error of the detector's distance to the predecessor against the truth",
+        "detection_bearing_error_deg": "Mean error of the detector's bearing",
+        "lost_fraction": "Share of control ticks on which the detector saw nothing",
+        **pick(ROBOT, "distance_m")}
 
     def arena(self, p: LeaderFollowerParams) -> Arena:
         return Arena(area_m=p.arena_m, lines=False, table_margin_m=0.0)

@@ -13,7 +13,7 @@ two are comparable.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -22,6 +22,7 @@ from agents.random_walk import RandomWalkAgent, RandomWalkPopulation
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS, RadioNetwork
 from runs.scenarios.base import RunResult
+from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.placement import capacity, random_poses
@@ -34,21 +35,30 @@ SEED002_DENSITY_PER_M2 = 10 / (1.5 * 0.9)
 
 class ScaleParams(Strict):
     robots: int = Field(100, ge=1)
+    """How many e-pucks; the table grows with them at ``density_per_m2``."""
     density_per_m2: float = Field(SEED002_DENSITY_PER_M2, gt=0)
+    """Robots per square metre of table (seed 002: 10 on 1.5 x 0.9 m)."""
     interface: Literal["population", "per_robot"] = "population"
+    """``population``: every robot ticked in one numpy call; ``per_robot``: one agent object per robot."""
     radio: RadioConfig | None = RadioConfig()
     """None: no radio (then no beacons are sent)."""
     beacon_period_s: float = Field(1.0, gt=0)
+    """How often each robot broadcasts a beacon."""
     speed_fraction: float = Field(0.5, gt=0, le=1)
+    """Cruising wheel speed as a fraction of the platform's maximum."""
     tumble_rate_hz: float = Field(0.1, ge=0)
+    """Rate of the random walk's spontaneous turns (a Poisson process per robot)."""
     sensor_noise: bool = True
+    """Noise on the proximity, floor and encoder readings."""
     lines: bool = False
     """Boundary lines on the floor (the random walk ignores the floor sensors; they are read anyway)."""
     drive: Literal["explicit", "joint"] = "explicit"
     """How wheels pull bodies (``testbed.drive``): ``explicit`` has no joints to solve (a physics step 4.8x
     cheaper at 10,000 in one run of bench/scale.py)."""
     physics_dt_s: float = Field(0.01, gt=0, le=0.05)
+    """The physics step."""
     physics_iterations: int = Field(20, ge=1)
+    """pymunk's solver iterations per step."""
 
 
 def table_m(p: ScaleParams) -> tuple[float, float]:
@@ -58,6 +68,16 @@ def table_m(p: ScaleParams) -> tuple[float, float]:
 
 class ScaleScenario:
     name = "scale"
+    metrics: ClassVar[dict[str, str]] = {
+        **pick(METRIC, "sim_time_s"),
+        "table_x_m": "The table's length for this many robots", "table_y_m": "Its width",
+        **pick(METRIC, "mean_distance_m", "robot_collisions", "wall_collisions"),
+        "mean_beacons_heard_per_robot_s": "Beacons a robot's controller heard per second, mean over robots",
+        **pick(METRIC, "frames_sent", "frames_received")}
+    robot_columns: ClassVar[dict[str, str]] = {
+        **pick(ROBOT, "robot", "distance_m", "robot_collisions", "wall_collisions"),
+        "beacons_heard": "Beacons this robot's controller heard",
+        **pick(ROBOT, "final_x_m", "final_y_m", "final_heading_rad", "frames_sent", "frames_received")}
     Params = ScaleParams
 
     def arena(self, p: ScaleParams) -> Arena:
