@@ -73,6 +73,9 @@ class DaskRuns:
         """After an interrupt: nothing held back (each result is handed over as it arrives)."""
         return []
 
+    def stop(self) -> None:
+        """Nothing to do at once: closing the client on leaving releases the queued runs."""
+
     def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]:
         """Results in completion order; the runner assembles the tables in run order."""
         from runs.runner import execute

@@ -20,7 +20,7 @@ import threading
 import time
 import tomllib
 import traceback
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -190,16 +190,45 @@ def assemble(out: Path, runs: list[RunSpec], shown: list[str]) -> list[RunSpec]:
 
 
 @contextlib.contextmanager
-def exit_on_second_interrupt() -> Iterator[None]:
-    """While the finished runs are being kept, Ctrl-C ends the process at once (main thread only)."""
+def exit_on_second_interrupt(before_exit: Callable[[], None] = lambda: None) -> Iterator[None]:
+    """While the finished runs are being kept and the workers stopped, Ctrl-C ends the process at once
+    (main thread only), after ``before_exit`` (which must not block: it kills the workers)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, lambda *_: os._exit(130))
+
+    def leave(*_: object) -> None:
+        before_exit()
+        os._exit(130)
+    previous = signal.signal(signal.SIGINT, leave)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def second_interrupt_exits() -> Iterator[None]:
+    """For a command line: the first Ctrl-C interrupts as usual (``run_experiment`` keeps what finished), any
+    later one, however soon, ends the process with 130 at once instead of a traceback from wherever it lands
+    on the way out (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    interrupted = False
+
+    def handler(*_: object) -> None:
+        nonlocal interrupted
+        if interrupted:
+            os._exit(130)
+        interrupted = True
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        if not interrupted:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _ignore_interrupts() -> None:
@@ -252,6 +281,12 @@ class LocalRuns:
             self._pool.join()
         self._pool = self._pending = None
 
+    def kill(self) -> None:
+        """SIGKILL the workers without waiting (a second Ctrl-C while ``stop`` runs)."""
+        for worker in getattr(self._pool, "_pool", None) or ():
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                os.kill(worker.pid, signal.SIGKILL)
+
 
 class ProgressLines:
     """Progress for a log or a pipe (stderr not a terminal): a line at every 5 % of the runs or every 10 s,
@@ -289,6 +324,8 @@ class Backend(Protocol):
     def __exit__(self, *exc: object) -> None: ...
     def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]: ...
     def finished(self) -> list[tuple[RunSpec, RunResult]]: ...
+    def stop(self) -> None:
+        """After an interrupt, once ``finished`` is taken: no run goes on (leaving the block closes the rest)."""
 
 
 class Interrupted(KeyboardInterrupt):
@@ -330,13 +367,15 @@ def run_experiment(spec: ExperimentSpec, out: Path, jobs: int | None = None, com
                     assemble(out, runs, shown)
                     tables_at = time.monotonic()
         except KeyboardInterrupt:
-            # keep what finished; a second Ctrl-C meanwhile leaves at once (every file is written atomically)
-            with exit_on_second_interrupt():
+            # keep what finished and stop the workers; a second Ctrl-C meanwhile leaves at once (every file
+            # is written atomically, so it cannot leave half a file)
+            with exit_on_second_interrupt(getattr(runner, "kill", lambda: None)):
                 for run, result in runner.finished():
                     save_run(out, run, result)
+                runner.stop()
                 bar.close()
                 written = assemble(out, runs, shown)
-            raise Interrupted(len(written), len(runs)) from None  # leaving the block stops the workers
+            raise Interrupted(len(written), len(runs)) from None
         finally:
             bar.close()
     assemble(out, runs, shown)

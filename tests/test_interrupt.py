@@ -1,6 +1,7 @@
 """Ctrl-C on a parallel run: queued runs are cancelled, workers stop, finished runs and their tables are kept,
 and rerunning the command resumes to the bytes of an uninterrupted run."""
 
+import contextlib
 import hashlib
 import os
 import signal
@@ -72,3 +73,39 @@ def test_sigint_in_process_keeps_finished_runs(tmp_path, jobs):
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60) == 130
     assert (out / "runs.csv").read_text().count("\n") >= 2
+
+
+def test_a_second_ctrl_c_while_finished_runs_are_kept_exits_at_once():
+    """The keeping (checkpoints, tables) runs under ``exit_on_second_interrupt``: a SIGINT there leaves with
+    130 at once, where it used to hang the parent on blocked workers for good."""
+    script = ("import os, signal, time\n"
+              "from runs.runner import exit_on_second_interrupt\n"
+              "with exit_on_second_interrupt():\n"
+              "    os.kill(os.getpid(), signal.SIGINT)\n"
+              "    time.sleep(30)\n")
+    start = time.monotonic()
+    assert subprocess.run([sys.executable, "-c", script], cwd=ROOT, timeout=20).returncode == 130
+    assert time.monotonic() - start < 15
+
+
+def test_two_quick_sigints_to_a_two_job_run_end_it_and_leave_a_resumable_folder(tmp_path):
+    out = tmp_path / "twice"
+    proc = start_testbed(*ARGS, "--out", str(out), "--jobs", "2")
+    deadline = time.monotonic() + 240
+    while not list((out / ".progress").glob("*.json")) if (out / ".progress").exists() else True:
+        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.02)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGINT)
+    # 130 from the process, or death by the signal itself when it lands while the interpreter shuts down (a
+    # shell shows both as 130); never a hang
+    assert proc.wait(timeout=60) in (130, -signal.SIGINT)
+    for _ in range(100):
+        if not group_alive(proc.pid):
+            break
+        time.sleep(0.05)
+    assert not group_alive(proc.pid)
+    assert not list(out.rglob(".*.tmp"))
+    assert start_testbed(*ARGS, "--out", str(out), "--jobs", "2").wait(timeout=300) == 0
