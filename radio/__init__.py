@@ -1,1 +1,1 @@
-"""IEEE 802.15.4-like radio medium (issue 3). Knows nothing of ``testbed``."""
+"""IEEE 802.15.4-like radio medium. Knows nothing of ``testbed``."""

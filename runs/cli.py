@@ -35,7 +35,7 @@ def canonical_command(args: argparse.Namespace) -> list[str]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from runs.runner import run_experiment
+    from runs.runner import run_experiment, second_interrupt_exits
     from runs.spec import load_experiment
 
     if args.jobs is not None and args.jobs < 1:
@@ -52,8 +52,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         from runs.cluster import DaskRuns
         backend = DaskRuns(scheduler=args.scheduler, local_workers=args.dask_local)
     try:
-        summary = run_experiment(spec, out, jobs=args.jobs, command=canonical_command(args),
-                                 progress=not args.quiet, backend=backend)
+        with second_interrupt_exits():
+            summary = run_experiment(spec, out, jobs=args.jobs, command=canonical_command(args),
+                                     progress=not args.quiet, backend=backend)
     except KeyboardInterrupt as e:
         done = f"{e.finished} of {e.total} runs finished and kept" if hasattr(e, "finished") else "finished runs kept"
         print(f"interrupted: {done} in {out} (their tables written); rerun the same command to resume",
@@ -101,6 +102,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
 def cmd_bridge(args: argparse.Namespace) -> int:
     from agents import CONTROLLERS
     from agents.bridges.base import BridgeHub, run_bridge
+    from runs.live import testbed_command
     from testbed.platforms import EPUCK, THYMIO_II
 
     if args.controller not in CONTROLLERS:
@@ -120,13 +122,18 @@ def cmd_bridge(args: argparse.Namespace) -> int:
             finally:
                 robot.close()
     else:
-        from agents.bridges.thymio import TDM_PORT, run_thymio_bridge
+        from agents.bridges.thymio import TDM_PORT, check_reachable, run_thymio_bridge
+        try:
+            check_reachable(args.host, args.port or TDM_PORT)
+        except OSError as e:
+            where = f"{args.host}:{args.port or TDM_PORT}"
+            raise SpecError("--host", f"cannot reach the Thymio Device Manager at {where} ({e})") from None
         hub = BridgeHub(args.robot, args.controller, {}, THYMIO_II.spec, args.listen)
 
         def run() -> int:
             return run_thymio_bridge(hub, args.host, args.port or TDM_PORT, args.duration_s)
     print(f"bridge for the {args.robot_kind} at {args.host}: start its agent with", flush=True)
-    print("  " + hub.agent_command(args.listen), flush=True)
+    print("  " + hub.agent_command(args.listen, testbed_command()), flush=True)
     try:
         ticks = run()
     except KeyboardInterrupt:
@@ -395,8 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     fit = radio_verbs.add_parser(
         "fit", help="fit path loss and shadowing to a measured range test",
         description="Estimate the path-loss exponent, reference loss and shadowing sigma from a range test "
-                    "(columns distance_m, sent, received and tx_power_dbm or pa_level, e.g. a range_test "
-                    "robots.csv) by probit regression, and write a parameter file the radio loads.")
+                    "(columns distance_to_transmitter_m or distance_m, sent, received and tx_power_dbm or "
+                    "pa_level, e.g. a range_test robots.csv) by probit regression, and write a parameter file "
+                    "the radio loads.")
     fit.add_argument("measured", metavar="MEASURED.csv")
     fit.add_argument("--out", default="radio.toml", metavar="FILE", help="parameter file (default radio.toml)")
     fit.add_argument("--payload-bytes", type=int, default=20, help="payload of the test packets (default 20)")

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from runs.lamp_analysis import completion_times
-from runs.results import read_results
+from runs.results import atomic_write, read_results
 from runs.spec import SpecError
 
 
@@ -16,9 +17,10 @@ def _save(fig, out: Path, dpi: int) -> None:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
+    image = io.BytesIO()
+    fig.savefig(image, dpi=dpi, format=out.suffix.lstrip(".") or "png")
     plt.close(fig)
+    atomic_write(out, image.getvalue())  # a reader never sees half a figure
 
 
 def lamp_reception_points(runs: pd.DataFrame, robots: pd.DataFrame) -> pd.DataFrame:

@@ -1,6 +1,6 @@
 """``testbed radio calibrate``: fit the e-puck board profile to seed 002's reception figures.
 
-Seed 002 reports (Sec. VI, withheld from our copy, quoted by issue 16) that in
+Seed 002 reports (Sec. VI, withheld from our copy of the paper; the figures were given to us) that in
 its lamp experiments the configurations on the side of the table far from the
 corner basestation received 55 % of the position messages and those on the
 near side 67 %. Those two numbers are all this fits, and they fit two free

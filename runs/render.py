@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import tempfile
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from runs.results import atomic_write
 from runs.scenarios import get_scenario
 from runs.spec import ExperimentSpec, RunSpec, SpecError, expand
 from testbed.arena import Arena
@@ -82,9 +88,10 @@ def render_png(results: Path, run_id: str, path: Path) -> None:
     ax.set_title(f"{results.name}, run {run_id} (seed {run.seed}){': ' + what if what else ''}\n"
                  "trajectories from the small dots; final poses filled, with robot ids", fontsize=10)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    image = io.BytesIO()
+    fig.savefig(image, dpi=120, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
+    atomic_write(path, image.getvalue())
 
 
 VIDEO_CODECS = {".webm": ("VP90",), ".mp4": ("avc1", "mp4v")}
@@ -94,7 +101,7 @@ browsers do not."""
 
 
 def open_video(path: Path, rate_hz: float, size: tuple[int, int]) -> tuple[object, str]:
-    """A writer for ``path`` and the codec it got."""
+    """A writer for ``path`` (a file the caller made, in a folder it can write) and the codec it got."""
     import cv2
 
     for codec in VIDEO_CODECS[path.suffix]:
@@ -102,7 +109,22 @@ def open_video(path: Path, rate_hz: float, size: tuple[int, int]) -> tuple[objec
         if writer.isOpened():
             return writer, codec
         writer.release()
-    raise RuntimeError(f"OpenCV cannot write {path} with {', '.join(VIDEO_CODECS[path.suffix])}")
+    raise SpecError("--out", f"this OpenCV build cannot write {path.suffix} video with "
+                    f"{', '.join(VIDEO_CODECS[path.suffix])}; try {'.mp4' if path.suffix == '.webm' else '.webm'}")
+
+
+@contextlib.contextmanager
+def video_file(path: Path) -> Iterator[Path]:
+    """A temporary name beside ``path``, renamed into place when the video is complete (removed if not),
+    so a reader never sees half a video; an unwritable folder fails here, as an ``OSError``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        yield Path(name)
+        os.replace(name, path)
+    finally:
+        Path(name).unlink(missing_ok=True)
 
 
 def render_mp4(results: Path, run_id: str, path: Path, px_per_m: float = 600.0, fps: float | None = None,
@@ -129,21 +151,21 @@ def render_mp4(results: Path, run_id: str, path: Path, px_per_m: float = 600.0, 
         cv2.fillPoly(background, [np.array([px(*p) for p in poly], np.int32)], (110, 110, 110))
     times = np.sort(traj.t_s.unique())
     rate = fps or (1.0 / np.median(np.diff(times)) if len(times) > 1 else 10.0)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    writer, codec = open_video(path, rate * speed, (width, height))
     radius = max(2, int(robot_radius_m(run) * px_per_m))
     palette = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148),
                (75, 86, 140), (194, 119, 227), (127, 127, 127), (34, 189, 188), (207, 190, 23)]
-    for t, frame_rows in traj.groupby("t_s", sort=True):
-        frame = background.copy()
-        for row in frame_rows.itertuples():
-            c = palette[int(row.robot) % len(palette)]
-            centre = px(row.x_m, row.y_m)
-            cv2.circle(frame, centre, radius, c, -1, cv2.LINE_AA)
-            tip = px(row.x_m + robot_radius_m(run) * np.cos(row.heading_rad),
-                     row.y_m + robot_radius_m(run) * np.sin(row.heading_rad))
-            cv2.line(frame, centre, tip, (0, 0, 0), 2, cv2.LINE_AA)
-        cv2.putText(frame, f"t = {t:7.2f} s", (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2)
-        writer.write(frame)
-    writer.release()
+    with video_file(path) as partial:
+        writer, codec = open_video(partial, rate * speed, (width, height))
+        for t, frame_rows in traj.groupby("t_s", sort=True):
+            frame = background.copy()
+            for row in frame_rows.itertuples():
+                c = palette[int(row.robot) % len(palette)]
+                centre = px(row.x_m, row.y_m)
+                cv2.circle(frame, centre, radius, c, -1, cv2.LINE_AA)
+                tip = px(row.x_m + robot_radius_m(run) * np.cos(row.heading_rad),
+                         row.y_m + robot_radius_m(run) * np.sin(row.heading_rad))
+                cv2.line(frame, centre, tip, (0, 0, 0), 2, cv2.LINE_AA)
+            cv2.putText(frame, f"t = {t:7.2f} s", (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2)
+            writer.write(frame)
+        writer.release()
     return len(times), codec

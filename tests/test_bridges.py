@@ -117,3 +117,18 @@ def test_testbed_agent_drives_a_thymio_through_the_tdm_unchanged():
         agent.wait(timeout=20)
         fake.close()
     assert ticks["n"] > 5 and fake.targets[-1] == (0, 0)
+
+
+def test_a_bridge_to_a_closed_port_is_one_line_and_exit_2(capsys):
+    """Nothing listens on the port: one error line naming the robot and the address, no agent command on
+    stdout (it used to print one, then a traceback)."""
+    from runs.cli import main
+
+    port = free_port()
+    for kind, robot in (("thymio", "Thymio Device Manager"), ("epuck2", "e-puck2")):
+        code = main(["bridge", kind, "--host", "127.0.0.1", "--port", str(port), "--robot", "0",
+                     "--listen", f"tcp/127.0.0.1:{free_port()}"])
+        out, err = capsys.readouterr()
+        assert code == 2 and out == "", out
+        assert err.startswith(f"error: --host: cannot reach the {robot} at 127.0.0.1:{port}"), err
+        assert len(err.strip().splitlines()) == 1

@@ -259,6 +259,34 @@ def test_filesystem_errors_are_one_line_and_exit_2(tmp_path, capsys):
     assert blocker.read_text() == "not a folder"
 
 
+def test_an_unwritable_place_is_one_line_and_exit_2(tmp_path, capsys):
+    """sysfs refuses new files even to root, who ignores a folder's permission bits: run, plot, render and
+    radio fit writing there each say so in one line."""
+    unwritable = Path("/sys/kernel")
+    if not unwritable.is_dir() or (unwritable / "x").exists():
+        pytest.skip("needs sysfs")
+    spec = tmp_path / "a.toml"
+    spec.write_text(AVOID_SHORT.format(seed=1))
+    lamp = ["--set", "replicates=1", "--set", "duration_s=20", "--set", "params.random_phase_s=5",
+            "--set", "params.phase_timeout_s=5"]
+    assert main(["run", str(ROOT / "runs/experiments/lamp_small.toml"), "--out", str(tmp_path / "ok"), "--quiet",
+                 "--runs", "1", *lamp]) == 0
+    rt = tmp_path / "rt.toml"
+    rt.write_text('scenario = "range_test"\nseed = 3\nreplicates = 1\nduration_s = 5.0\n'
+                  '[params]\npackets = 5\n[grid]\npa_level = [3, 7]\n')
+    assert main(["run", str(rt), "--out", str(tmp_path / "rt"), "--quiet"]) == 0
+    capsys.readouterr()
+    for args in (["run", str(spec), "--out", str(unwritable / "testbed_out"), "--quiet"],
+                 ["plot", str(tmp_path / "ok"), "--out", str(unwritable / "x.png")],
+                 ["render", str(tmp_path / "ok"), "--run", "0000", "--out", str(unwritable / "x.png")],
+                 ["render", str(tmp_path / "ok"), "--run", "0000", "--out", str(unwritable / "x.webm")],
+                 ["radio", "fit", str(tmp_path / "rt/robots.csv"), "--out", str(unwritable / "x.toml")]):
+        code = main(args)
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and len(err.splitlines()) == 1 and err.startswith("error: ") and "Traceback" not in err, \
+            (args, err)
+
+
 def test_agent_help_works(capsys):
     for flag in ("-h", "--help"):
         with pytest.raises(SystemExit) as exit_:

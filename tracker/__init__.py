@@ -1,1 +1,1 @@
-"""Overhead tracker, a SwisTrack substitute (issue 4). Knows nothing of ``testbed``."""
+"""Overhead tracker, a SwisTrack substitute. Knows nothing of ``testbed``."""

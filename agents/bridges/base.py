@@ -40,8 +40,9 @@ class BridgeHub:
         self.obs = self.z.declare_publisher(f"{self.prefix}/robot/{robot_id}/obs")
         self.acts = self.z.declare_subscriber(f"{self.prefix}/robot/{robot_id}/act", self._on_action)
 
-    def agent_command(self, connect: str) -> str:
-        return (f"testbed agent {self.controller} --robot {self.robot_id} --session {self.session_id} "
+    def agent_command(self, connect: str, program: str = "testbed") -> str:
+        """The command that starts this robot's agent; ``program`` the path of the ``testbed`` script."""
+        return (f"{program} agent {self.controller} --robot {self.robot_id} --session {self.session_id} "
                 f"--connect {connect}")
 
     def _on_query(self, query: Any) -> None:

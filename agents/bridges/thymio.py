@@ -13,6 +13,7 @@ unit; targets are clipped to +-500.
 from __future__ import annotations
 
 import math
+import socket
 import threading
 import time
 
@@ -24,6 +25,13 @@ MOTOR_UNIT_M_S = 0.2 / 500
 MAX_TARGET = 500
 WHEEL_RADIUS_M = 0.022
 STEPS_PER_REV = 1000
+
+
+def check_reachable(host: str, port: int = TDM_PORT, timeout_s: float = 3.0) -> None:
+    """Raise ``OSError`` unless a TDM listens at host:port: checked before the bridge announces itself, so a
+    closed port is one error line and not an agent command followed by a traceback."""
+    with socket.create_connection((host, port), timeout=timeout_s):
+        pass
 
 
 def wheel_target(rad_s: float) -> int:
