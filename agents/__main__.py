@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from agents import CONTROLLERS
@@ -18,19 +19,20 @@ def build_parser(prog: str = "python -m agents") -> argparse.ArgumentParser:
     parser.add_argument("--connect", required=True, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
     parser.add_argument("--timeout-s", type=float, default=30.0, help="how long to wait for the emulator")
     parser.add_argument("--user", default=None, help="zenoh user (usrpwd authentication)")
-    parser.add_argument("--password", default=None)
+    parser.add_argument("--password", default=os.environ.get("TESTBED_ZENOH_PASSWORD"),
+                        help="zenoh password (default: $TESTBED_ZENOH_PASSWORD; a command line is visible to others)")
     parser.add_argument("--zenoh-config", default=None, metavar="FILE", help="a zenoh JSON5 config (e.g. TLS)")
     return parser
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m agents") -> int:
     args = build_parser(prog).parse_args(argv)
-    from agents.runtime import run_agent
+    from agents.runtime import Refused, run_agent
 
     try:
         return run_agent(args.robot, args.session, args.connect, args.controller, args.timeout_s, args.user,
                          args.password, args.zenoh_config)
-    except TimeoutError as e:
+    except (TimeoutError, Refused) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except Exception as e:  # zenoh said no (a bad endpoint, nobody to connect to): one line, exit 2

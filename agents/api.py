@@ -132,6 +132,8 @@ class AgentInfo:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     rng_seed: dict[str, Any] | None = None
     """``{"entropy": seed, "spawn_key": [...]}`` of ``rng``, so a remote agent can rebuild it."""
+    radio_payload_limit_bytes: int | None = None
+    """The largest ``TxFrame.payload`` the robot's radio sends; None: the robot has no radio."""
 
 
 @runtime_checkable

@@ -17,7 +17,8 @@ import numpy as np
 
 from agents.api import Action, Observation, PlatformSpec, RxFrame, TxFrame
 
-VERSION = 1
+VERSION = 2
+"""2: agents' liveliness tokens carry an instance id, and the emulator accepts one agent per robot."""
 MAX_MESSAGE_BYTES = 65536
 
 
@@ -36,6 +37,8 @@ def _loads(data: bytes, kind: str) -> dict[str, Any]:
         obj = json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise WireError(f"{kind}: not JSON ({e})") from None
+    except RecursionError:  # [[[[... deeper than the parser's stack: 10 KB of brackets is enough
+        raise WireError(f"{kind}: nested too deeply") from None
     if not isinstance(obj, dict) or obj.get("v") != VERSION:
         raise WireError(f"{kind}: not a version {VERSION} message")
     return obj

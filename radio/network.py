@@ -113,6 +113,10 @@ class RadioNetwork:
         if not enabled:
             self.macs[node_id].queue.clear()
 
+    def payload_limit_bytes(self, node_id: int) -> int:
+        """The largest payload ``send`` takes from ``node_id`` (a larger one raises ``PayloadTooLarge``)."""
+        return (self.node_config.get(node_id) or self.config).payload_limit_bytes
+
     def send(self, source: int, payload: bytes, destination: int = BROADCAST) -> None:
         cfg = self.node_config[source]
         size = len(payload)

@@ -27,6 +27,7 @@ events (a lost agent) on ``tb/S/events``.
 from __future__ import annotations
 
 import contextlib
+import os
 import secrets
 import subprocess
 import sys
@@ -34,13 +35,29 @@ import tempfile
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from agents.api import STOP, Action, AgentInfo, Observation
 from agents.runtime import zenoh_config
-from agents.wire import MAX_MESSAGE_BYTES, WireError, decode_action, encode_info, encode_observation, platform_to_dict
+from agents.wire import (
+    MAX_MESSAGE_BYTES,
+    WireError,
+    decode_action,
+    decode_info,
+    encode_info,
+    encode_observation,
+    platform_to_dict,
+)
+from runs.results import write_json
+
+CLOCK_PERIOD_S = 0.1
+"""Simulated seconds between messages on tb/S/clock."""
+RESEND_S = 0.05
+"""Wall time after which an unanswered Observation is published again."""
+ACTION_QUEUE = 1 << 17
+"""Messages the action channel holds before zenoh's receiving thread would wait for the simulation."""
 
 
 @dataclass
@@ -51,10 +68,11 @@ class RobotLink:
     waiting_tick: int | None = None
     action: Action | None = None
     last: Action = STOP
-    arrived: threading.Event = field(default_factory=threading.Event)
     present: bool = False
     lost: bool = False
     latest_tick: int = -1
+    instance: str | None = None
+    """The accepted agent's instance id (from its token ``tb/S/agent/<id>/<instance>``)."""
 
 
 class LiveHub:
@@ -93,8 +111,27 @@ class LiveHub:
         self.event_pub = self.z.declare_publisher(f"{self.prefix}/events")
         self.publishers: dict[int, Any] = {}
         self.queryable = self.z.declare_queryable(f"{self.prefix}/info", self._on_query)
-        self.actions = self.z.declare_subscriber(f"{self.prefix}/robot/*/act", self._on_action)
-        self.liveliness = self.z.liveliness().declare_subscriber(f"{self.prefix}/agent/*", self._on_liveliness,
+        # Actions are taken from a channel on the simulation's thread: a callback handing each over through
+        # an Event cost a thread wake-up per tick. The channel is large enough that a flood of junk never
+        # holds zenoh's receiving thread back; wake-ups (a deadline, a lost agent) arrive on it as messages
+        # on a key of its own that never leaves this process.
+        import zenoh
+
+        self._wake_key = f"{self.prefix}/robot/_wake/act"
+        self._wake_payload = secrets.token_bytes(8)
+        self._local = zenoh.Locality.SESSION_LOCAL
+        self.actions = self.z.declare_subscriber(f"{self.prefix}/robot/*/act",
+                                                 zenoh.handlers.FifoChannel(ACTION_QUEUE))
+        self._waiting_since: float | None = None
+        self._closing = threading.Event()
+        self._watchdog = threading.Thread(target=self._watch, daemon=True, name="live-watchdog")
+        self._watchdog.start()
+        self.joined: dict[str, dict[str, Any]] = {}
+        """What each agent instance reported on joining (robot, controller, version), by instance."""
+        self.now_s = 0.0
+        self.clock_next_s = 0.0
+        self.join = self.z.declare_subscriber(f"{self.prefix}/join", self._on_join)
+        self.liveliness = self.z.liveliness().declare_subscriber(f"{self.prefix}/agent/*/*", self._on_liveliness,
                                                                  history=True)
 
     # --- proxies -------------------------------------------------------------------
@@ -105,9 +142,9 @@ class LiveHub:
         with self.lock:
             existing = self.links.get(robot_id)
             if existing is not None:  # a token seen before the scenario built its agents
-                link.present = existing.present
+                link.present, link.instance = existing.present, existing.instance
             self.links[robot_id] = link
-        self.publishers[robot_id] = self.z.declare_publisher(f"{self.prefix}/robot/{robot_id}/obs")
+        self.publishers[robot_id] = self.z.declare_publisher(f"{self.prefix}/robot/{robot_id}/obs", express=True)
 
     def info(self) -> dict[str, Any]:
         robots = {}
@@ -117,8 +154,16 @@ class LiveHub:
             robots[str(robot_id)] = {"controller": link.controller, "kwargs": link.kwargs,
                                      "platform": platform_to_dict(link.info.platform),
                                      "control_period_s": link.info.control_period_s, "params": link.info.params,
-                                     "rng_seed": link.info.rng_seed}
-        return {"session": self.session_id, "robots": robots}
+                                     "rng_seed": link.info.rng_seed,
+                                     "radio_payload_limit_bytes": link.info.radio_payload_limit_bytes,
+                                     "state": "lost" if link.lost else "running" if link.present else "waiting"}
+        return {"session": self.session_id, "mode": self.mode, "deadline_s": self.deadline_s, "robots": robots}
+
+    def event(self, kind: str, **fields: Any) -> None:
+        """Record an event for live_events.json and publish it on tb/S/events (call with the lock held)."""
+        event = {"event": kind, **fields}
+        self.events.append(event)
+        self.event_pub.put(encode_info(event))
 
     def wait_for_agents(self, timeout_s: float) -> list[int]:
         """Wait until every robot's agent has declared its token; return the missing ones."""
@@ -139,6 +184,27 @@ class LiveHub:
         with self.lock:
             self.counters[f"dropped_{reason}"] += 1
 
+    def wake(self) -> None:
+        """Wake the simulation's thread from its wait for an action (any thread)."""
+        self.z.put(self._wake_key, self._wake_payload, allowed_destination=self._local)
+
+    def _watch(self) -> None:
+        """While an exchange waits, wake it every RESEND_S so it can re-send or give up at its deadline."""
+        while not self._closing.wait(0.01):
+            since = self._waiting_since
+            if since is not None and time.monotonic() - since >= RESEND_S:
+                self.wake()
+
+    def _take(self, sample: Any) -> bool:
+        """One message from the action channel: True for a wake-up, else validated and kept or counted."""
+        if str(sample.key_expr) == self._wake_key:
+            if bytes(sample.payload.to_bytes()) == self._wake_payload:
+                return True
+            self._drop("unknown_robot")
+            return False
+        self._on_action(sample)
+        return False
+
     def _on_action(self, sample: Any) -> None:
         data = bytes(sample.payload.to_bytes())
         if len(data) > MAX_MESSAGE_BYTES:
@@ -155,6 +221,11 @@ class LiveHub:
             if link is None:
                 self.counters["dropped_unknown_robot"] += 1
                 return None
+            limit = link.info.radio_payload_limit_bytes if link.info is not None else None
+            if limit is not None and any(len(f.payload) > limit for f in action.tx):  # the radio would refuse
+                kept = tuple(f for f in action.tx if len(f.payload) <= limit)
+                self.counters["dropped_oversize_frame"] += len(action.tx) - len(kept)
+                action = replace(action, tx=kept)
             if self.mode == "realtime":
                 if tick < link.latest_tick:
                     self.counters["dropped_stale"] += 1
@@ -165,25 +236,42 @@ class LiveHub:
                 self.counters["dropped_stale"] += 1
                 return None
             link.action = action
-            link.arrived.set()
         return None
 
-    def _on_liveliness(self, sample: Any) -> None:
+    def _on_join(self, sample: Any) -> None:
         try:
-            robot_id = int(str(sample.key_expr).split("/")[-1])
+            join = decode_info(bytes(sample.payload.to_bytes()))
+            instance, robot = str(join["instance"]), int(join["robot"])
+        except (WireError, KeyError, TypeError, ValueError):
+            return self._drop("bad_join")
+        with self.lock:
+            if len(self.joined) < 4 * max(len(self.links), 1) + 64:  # a flood of joins cannot grow it for ever
+                self.joined[instance] = {"robot": robot, "controller": str(join.get("controller", ""))[:64],
+                                         "version": str(join.get("version", ""))[:64]}
+
+    def _on_liveliness(self, sample: Any) -> None:
+        """One agent per robot: the first token for a robot is accepted; another while it runs, or any after
+        it was lost, is refused (an event the refused agent reads, and exits on)."""
+        *_, robot_text, instance = str(sample.key_expr).split("/")
+        try:
+            robot_id = int(robot_text)
         except ValueError:
             return self._drop("bad_token")
         with self.lock:
             link = self.links.setdefault(robot_id, RobotLink("", {}))
             if str(sample.kind) == "SampleKind.DELETE":
-                if link.present and not link.lost:
+                if instance == link.instance and link.present and not link.lost:
                     link.lost = True
-                    event = {"event": "agent_lost", "robot": robot_id}
-                    self.events.append(event)
-                    self.event_pub.put(encode_info(event))
-                link.arrived.set()
-            else:
-                link.present = True
+                    self.event("agent_lost", robot=robot_id, instance=instance, t_s=self.now_s,
+                               tick=link.waiting_tick if link.waiting_tick is not None else link.latest_tick)
+                    self.wake()
+            elif link.instance is None and not link.lost:
+                link.instance, link.present = instance, True
+                self.event("agent_accepted", robot=robot_id, instance=instance)
+            elif instance != link.instance:
+                reason = "lost" if link.lost else "duplicate"
+                self.counters[f"refused_{reason}"] += 1
+                self.event("agent_refused", robot=robot_id, instance=instance, reason=reason)
 
     # --- lockstep ------------------------------------------------------------------------
     def start(self) -> None:
@@ -205,6 +293,15 @@ class LiveHub:
             with self.lock:
                 self.counters["overruns"] += 1
 
+    def tick_clock(self, t_s: float) -> None:
+        """Simulated time on tb/S/clock for viewers and tests, at most every CLOCK_PERIOD_S of it (agents
+        need none: each Observation has its t_s; one message per exchange cost every subscriber N times the
+        traffic)."""
+        self.now_s = t_s
+        if t_s >= self.clock_next_s:
+            self.clock.put(encode_info({"t_s": t_s}))
+            self.clock_next_s = t_s + CLOCK_PERIOD_S
+
     def exchange(self, robot_id: int, obs: Observation) -> Action:
         if not self.started:
             self.start()
@@ -215,16 +312,26 @@ class LiveHub:
             return self._realtime(robot_id, link, obs)
         with self.lock:
             link.waiting_tick, link.action = obs.tick, None
-            link.arrived.clear()
         # Re-sent until answered: a subscription may still be propagating; agents answer a repeated
         # tick with the action they already computed, so an agent never steps twice.
         message = encode_observation(robot_id, obs)
-        self.clock.put(encode_info({"t_s": obs.t_s, "robot": robot_id, "tick": obs.tick}))
-        deadline = time.monotonic() + self.deadline_s
-        while True:
-            self.publishers[robot_id].put(message)
-            if link.arrived.wait(min(0.05, max(deadline - time.monotonic(), 0.0))) or time.monotonic() >= deadline:
-                break
+        self.tick_clock(obs.t_s)
+        start = time.monotonic()
+        deadline, resend = start + self.deadline_s, start + RESEND_S
+        self.publishers[robot_id].put(message)
+        self._waiting_since = start
+        try:
+            while link.action is None and not link.lost:
+                if not self._take(self.actions.recv()):
+                    continue
+                now = time.monotonic()
+                if now >= deadline:
+                    break
+                if now >= resend:
+                    self.publishers[robot_id].put(message)
+                    resend, self._waiting_since = now + RESEND_S, now
+        finally:
+            self._waiting_since = None
         with self.lock:
             action, link.waiting_tick = link.action, None
             if link.lost:
@@ -238,8 +345,10 @@ class LiveHub:
     def _realtime(self, robot_id: int, link: RobotLink, obs: Observation) -> Action:
         """Publish and return at once: the robot keeps its latest action, whichever tick it answered."""
         self.pace(obs.t_s, link.info.control_period_s if link.info else 0.064)
-        self.clock.put(encode_info({"t_s": obs.t_s, "robot": robot_id, "tick": obs.tick}))
+        self.tick_clock(obs.t_s)
         self.publishers[robot_id].put(encode_observation(robot_id, obs))
+        while (sample := self.actions.try_recv()) is not None:  # whatever arrived since the last tick
+            self._take(sample)
         with self.lock:
             if link.action is not None:
                 link.last, link.action = link.action, None
@@ -253,11 +362,18 @@ class LiveHub:
             {"id": int(t.track_id), "x_m": float(t.x_m), "y_m": float(t.y_m),
              "heading_rad": None if t.heading_rad is None else float(t.heading_rad)} for t in frame.tracks]}))
 
+    def drivers(self) -> dict[str, dict[str, Any]]:
+        """Per robot, what drove it: the accepted agent's instance and what it reported on joining."""
+        with self.lock:
+            return {str(r): {"instance": link.instance, **self.joined.get(link.instance or "", {})}
+                    for r, link in sorted(self.links.items()) if link.instance is not None}
+
     @property
     def lost(self) -> list[int]:
         return sorted(r for r, link in self.links.items() if link.lost)
 
     def close(self) -> None:
+        self._closing.set()
         with contextlib.suppress(Exception):
             self.token.undeclare()
         self.z.close()
@@ -280,11 +396,15 @@ class RemoteAgent:
         return self.hub.exchange(self.robot_id, obs)
 
 
-def agent_command(link: RobotLink, robot_id: int, session_id: str, connect: str,
-                  auth: tuple[str, str] | None = None) -> list[str]:
+PASSWORD_VARIABLE = "TESTBED_ZENOH_PASSWORD"
+"""Where an agent finds the session's password when ``--password`` is not given (``agents.__main__``)."""
+
+
+def agent_command(link: RobotLink, robot_id: int, session_id: str, connect: str, user: str | None = None) -> list[str]:
+    """An agent's command line: it holds no password (a command line is visible to every user of a host)."""
     cmd = [sys.executable, "-m", "agents", link.controller, "--robot", str(robot_id), "--session", session_id,
            "--connect", connect]
-    return cmd + (["--user", auth[0], "--password", auth[1]] if auth else [])
+    return cmd + (["--user", user] if user is not None else [])
 
 
 class SpawnedAgents:
@@ -293,10 +413,12 @@ class SpawnedAgents:
     def __init__(self) -> None:
         self.processes: list[subprocess.Popen] = []
 
-    def start(self, commands: list[list[str]], log_dir: Path | None = None) -> None:
+    def start(self, commands: list[list[str]], log_dir: Path | None = None, env: dict[str, str] | None = None) -> None:
+        environment = {**os.environ, **env} if env else None
         for cmd in commands:
             out = open(log_dir / f"agent_{cmd[cmd.index('--robot') + 1]}.log", "w") if log_dir else subprocess.DEVNULL  # noqa: SIM115
-            self.processes.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT))
+            self.processes.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                                                   env=environment))
 
     def stop(self) -> None:
         for p in self.processes:
@@ -350,16 +472,17 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     spawned = SpawnedAgents()
 
     def ready(links: dict[int, RobotLink]) -> None:
-        auth = (user, password or "") if user is not None else None
-        commands = [agent_command(link, robot_id, hub.session_id, connect, auth)
+        commands = [agent_command(link, robot_id, hub.session_id, connect, user)
                     for robot_id, link in sorted(links.items())]
-        if agents == "spawn":
+        if agents == "spawn":  # the password reaches them in their environment, never on a command line
             (out / "logs").mkdir(parents=True, exist_ok=True)
-            spawned.start(commands, out / "logs")
+            spawned.start(commands, out / "logs", {PASSWORD_VARIABLE: password or ""} if user is not None else None)
         else:
             print(f"session {hub.session_id}: start the {len(commands)} agents, e.g.:", flush=True)
             for cmd in commands:
                 print("  " + " ".join([testbed_command(), "agent", *cmd[3:]]), flush=True)
+            if user is not None:
+                print(f"  (each with {PASSWORD_VARIABLE} set to the password, or --password)", flush=True)
     hub.on_ready = ready
     from testbed.tracking import FRAME_LISTENERS
     from tracker.swistrack import SwisTrackServer
@@ -368,7 +491,8 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     listeners = (hub.publish_frame, *((swistrack.publish,) if swistrack else ()))
     token, frames_token = AGENT_FACTORY.set(hub.factory), FRAME_LISTENERS.set(listeners)
     try:
-        _, shown = prepare(spec, out, list(command))
+        transport = {"kind": "live", "agents": agents, "mode": mode, "factor": factor, "deadline_s": deadline_s}
+        _, shown = prepare(spec, out, list(command), transport=transport)
         _, result = execute(run)
         if "traceback" in result.extra and "TimeoutError" in result.extra["traceback"]:
             result.status = "error"
@@ -376,10 +500,12 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
             result.status = "agent_lost"
         save_run(out, run, result)
         assemble(out, [run], shown)
-        from runs.results import write_json
-        write_json(out / "live_events.json", {"session": hub.session_id, "counters": dict(hub.counters),
-                                              "lost_robots": hub.lost, "events": hub.events})
         reason = result.extra.get("traceback", "").strip().splitlines()[-1:] if result.status == "error" else []
+        with hub.lock:
+            hub.event("run_end", status=result.status, t_s=hub.now_s, reason="".join(reason))
+        write_json(out / "live_events.json", {"session": hub.session_id, "transport": transport,
+                                              "agents": hub.drivers(), "counters": dict(hub.counters),
+                                              "lost_robots": hub.lost, "events": hub.events})
         return LiveResult(result.status, dict(hub.counters), hub.lost, hub.session_id, "".join(reason))
     finally:
         AGENT_FACTORY.reset(token)

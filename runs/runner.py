@@ -120,9 +120,12 @@ def shown_parameters(runs: list[RunSpec]) -> list[str]:
     return [k for k in order if k in shown]
 
 
-def prepare(spec: ExperimentSpec, out: Path, command: list[str]) -> tuple[list[RunSpec], list[str]]:
+def prepare(spec: ExperimentSpec, out: Path, command: list[str],
+            transport: dict[str, Any] | None = None) -> tuple[list[RunSpec], list[str]]:
     """Validate everything, then create (or check, when resuming) the results folder. Returns the runs to
-    have, and the parameter columns ``runs.csv`` shows (from the whole experiment, whatever ``--runs``)."""
+    have, and the parameter columns ``runs.csv`` shows (from the whole experiment, whatever ``--runs``).
+    ``transport`` says how the agents ran (in this process, or live over zenoh) for the manifest; the
+    tables are the same either way."""
     every = expand(spec.model_copy(update={"max_runs": None}))
     runs = sample(every, spec.max_runs) if spec.max_runs else every
     resolved = resolved_toml(spec)
@@ -140,7 +143,8 @@ def prepare(spec: ExperimentSpec, out: Path, command: list[str]) -> tuple[list[R
                             "another folder (or restore the file)")
     else:
         write_toml(existing, resolved)
-    write_json(out / "manifest.json", {**manifest(spec.seed, command), "files": files})
+    write_json(out / "manifest.json", {**manifest(spec.seed, command), "files": files,
+                                       "transport": transport or {"kind": "in_process"}})
     for stale in out.rglob(".*.tmp"):  # an atomic write cut short by a kill: the file it was for was never made
         stale.unlink()
     return runs, shown_parameters(every)

@@ -43,6 +43,8 @@ class Radio(Protocol):
 
     def use_position_table(self, table: Callable[[], np.ndarray]) -> None: ...
 
+    def payload_limit_bytes(self, node_id: int) -> int: ...
+
 
 class World:
     def __init__(self, arena: Arena, seed: int, physics_dt_s: float = 0.01, sensor_noise: bool = True,
@@ -156,7 +158,9 @@ class World:
         stream = f"robot/{robot.id}/agent"
         info = AgentInfo(robot_id=robot.id, platform=robot.platform.spec, control_period_s=period,
                          params=dict(params or {}), rng=self.streams.get(stream),
-                         rng_seed={"entropy": self.streams.seed, "spawn_key": list(self.streams.key(stream))})
+                         rng_seed={"entropy": self.streams.seed, "spawn_key": list(self.streams.key(stream))},
+                         radio_payload_limit_bytes=None if self.radio is None else
+                         self.radio.payload_limit_bytes(robot.id))
         agent.reset(info)
         self.env.process(self._control(robot, agent, period, phase_s))
 

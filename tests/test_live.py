@@ -168,8 +168,10 @@ def test_fuzzed_actions_are_dropped_and_counted_never_a_crash(tmp_path):
         clock.wait_for(1.0)
         valid = json.loads(encode_action(0, 0, Action()).decode())
         while sent < 10_000:
-            kind = sent % 5
-            if kind == 0:
+            kind = sent % 6
+            if kind == 5:
+                payload = b"[" * 5000  # deeper than the JSON parser's recursion limit
+            elif kind == 0:
                 payload = bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 64)))
             elif kind == 1:
                 payload = json.dumps({**valid, "tick": -1 - rng.randint(0, 10**6)}).encode()  # stale tick

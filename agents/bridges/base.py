@@ -1,7 +1,8 @@
 """The zenoh side of a bridge: one robot, presented exactly as the emulator presents it.
 
 The bridge declares ``tb/S/emulator``, answers ``tb/S/info`` with the robot's
-controller, platform and a fresh random seed, publishes an Observation on
+controller, platform and a fresh random seed, accepts the first agent that
+declares a token for the robot (``agent_accepted`` on ``tb/S/events``), publishes an Observation on
 ``tb/S/robot/<id>/obs`` every control period from the robot's own sensors, and
 applies the newest Action from ``tb/S/robot/<id>/act`` (real time: the robot
 does not wait). Radio frames in ``Action.tx`` have nowhere to go on a robot
@@ -39,6 +40,10 @@ class BridgeHub:
         self.queryable = self.z.declare_queryable(f"{self.prefix}/info", self._on_query)
         self.obs = self.z.declare_publisher(f"{self.prefix}/robot/{robot_id}/obs")
         self.acts = self.z.declare_subscriber(f"{self.prefix}/robot/{robot_id}/act", self._on_action)
+        self.agent: str | None = None
+        """The accepted agent's instance: one agent per robot, as the emulator takes them."""
+        self.events = self.z.declare_publisher(f"{self.prefix}/events")
+        self.tokens = self.z.liveliness().declare_subscriber(f"{self.prefix}/agent/*/*", self._on_token, history=True)
 
     def agent_command(self, connect: str, program: str = "testbed") -> str:
         """The command that starts this robot's agent; ``program`` the path of the ``testbed`` script."""
@@ -48,8 +53,25 @@ class BridgeHub:
     def _on_query(self, query: Any) -> None:
         info = {"session": self.session_id, "robots": {str(self.robot_id): {
             "controller": self.controller, "kwargs": self.kwargs, "platform": platform_to_dict(self.platform),
-            "control_period_s": self.platform.control_period_s, "params": {}, "rng_seed": self.seed}}}
+            "control_period_s": self.platform.control_period_s, "params": {}, "rng_seed": self.seed,
+            "radio_payload_limit_bytes": None, "state": "running" if self.agent else "waiting"}}}
         query.reply(f"{self.prefix}/info", encode_info(info))
+
+    def _on_token(self, sample: Any) -> None:
+        *_, robot, instance = str(sample.key_expr).split("/")
+        if robot != str(self.robot_id) or str(sample.kind) == "SampleKind.DELETE":
+            return
+        with self.lock:
+            if self.agent is None:
+                self.agent = instance
+                event = {"event": "agent_accepted", "robot": self.robot_id, "instance": instance}
+            elif instance != self.agent:
+                self.counters["refused_duplicate"] += 1
+                event = {"event": "agent_refused", "robot": self.robot_id, "instance": instance,
+                         "reason": "duplicate"}
+            else:
+                return
+        self.events.put(encode_info(event))
 
     def _on_action(self, sample: Any) -> None:
         try:
