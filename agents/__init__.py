@@ -15,6 +15,14 @@ CONTROLLERS: dict[str, str] = {
     "random_walk": "agents.random_walk:RandomWalkAgent",
     "circle": "agents.circle:CircleAgent",
     "follower": "agents.follower:FollowerAgent",
+    "chain": "agents.chain:ChainAgent",
+    "chain_tail": "agents.chain_tail:ChainTailAgent",
+    "caging_head": "agents.caging:CagingHeadAgent",
+    "caging_follower": "agents.caging:CagingFollowerAgent",
+    "caging_tail": "agents.caging:CagingTailAgent",
+    "box_pusher": "agents.box_pusher:BoxPusherAgent",
+    "deploy_leader": "agents.deploy_leader:DeployLeaderAgent",
+    "deploy_simple": "agents.deploy_simple:DeploySimpleAgent",
 }
 
 

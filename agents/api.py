@@ -138,6 +138,11 @@ class AgentInfo:
 
 @runtime_checkable
 class Agent(Protocol):
+    """``reset`` and ``step``; and, where a scenario's metrics need what the controller knows (its
+    estimates, its behaviour's history), ``report() -> dict`` of JSON values, read once after the run.
+    Scenarios read agents only through ``report``, so an agent in another process (live mode) reports
+    the same values over the wire."""
+
     def reset(self, info: AgentInfo) -> None: ...
 
     def step(self, obs: Observation) -> Action: ...

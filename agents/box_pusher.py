@@ -100,6 +100,11 @@ class BoxPusherAgent:
         """Sign from an image angle to a floor turn (learned wrong? SEARCH flips it after a failed try)."""
 
     # --- plumbing --------------------------------------------------------------------------
+    def report(self) -> dict:
+        """For the thesis' metrics: the behaviour changes (time, from, to), pushes by kind, frames dropped."""
+        return {"transitions": [[float(t), a, b] for t, a, b in self.transitions], "pushes": dict(self.pushes),
+                "malformed": int(self.malformed)}
+
     def step(self, obs: Observation) -> Action:
         for frame in obs.rx:
             try:

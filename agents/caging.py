@@ -62,6 +62,9 @@ def object_seen(obs: Observation) -> np.ndarray | None:
 
 
 class CagingHeadAgent(ChainAgent):
+    def report(self) -> dict:
+        return {"events": [[name, int(step)] for name, step in self.events]}
+
     def reset(self, info: AgentInfo) -> None:
         super().reset(info)
         self.state = "search"
@@ -101,6 +104,11 @@ class CagingTailAgent(ChainTailAgent):
         self.state = "follow" if self.p.get("assist", True) else "follow_only"
         self.events: list[tuple[str, int]] = []
         self.centre_estimate: np.ndarray | None = None  # in the Tail's odometric frame
+
+    def report(self) -> dict:
+        centre = None if self.centre_estimate is None else [float(v) for v in self.centre_estimate]
+        return {"events": [[name, int(step)] for name, step in self.events], "centre_estimate": centre,
+                "odometry": [[float(v) for v in pose] for pose in self.odometry]}
 
     def _infer(self, step: int) -> None:
         window = int(self.p["window_steps"])

@@ -60,6 +60,15 @@ class ChainTailAgent(ChainAgent):
                          h + (dr - dl) / s.axle_m)
         self.last_steps = steps
 
+    def report(self) -> dict:
+        """For the scenario's errors: the estimate of every robot from 3 on at every step (None before the
+        first), in the Tail's frame, and the dead-reckoned poses."""
+        estimates = {}
+        for k in range(3, self.n + 1):
+            row = (self.estimator.estimate(k, t, pose) for t, pose in enumerate(self.odometry))
+            estimates[str(k)] = [None if e is None else [float(e[0]), float(e[1])] for e in row]
+        return {"estimates": estimates, "odometry": [[float(v) for v in pose] for pose in self.odometry]}
+
     def step(self, obs: Observation) -> Action:
         self._dead_reckon(obs.wheel_steps)
         self.odometry.append(self.pose)

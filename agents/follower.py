@@ -30,6 +30,10 @@ class FollowerAgent:
         self.detections: list[tuple[float, float, float] | None] = []
         """(t, x, y) of the robot followed at each tick, None when nothing was seen: for evaluation."""
 
+    def report(self) -> dict:
+        """What the scenario's metrics read after the run (JSON: plain floats, None where nothing was seen)."""
+        return {"detections": [None if d is None else [float(v) for v in d] for d in self.detections]}
+
     def step(self, obs: Observation) -> Action:
         seen = detect(obs.camera, self.camera) if obs.camera is not None else []
         spec = self.spec

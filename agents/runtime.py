@@ -28,6 +28,7 @@ from agents.wire import (
     decode_observation,
     encode_action,
     encode_info,
+    encode_report,
     platform_from_dict,
     rng_from_dict,
 )
@@ -146,6 +147,11 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
             if str(sample.kind) == "SampleKind.DELETE":
                 state["gone"] = True
                 wake()
+        def on_report(query: Any) -> None:
+            """After the run the emulator asks what the scenario reads of the agent (its metrics)."""
+            report = agent.report() if hasattr(agent, "report") else {}
+            query.reply(f"{prefix}/robot/{robot}/report", encode_report(robot, report))
+        reports = z.declare_queryable(f"{prefix}/robot/{robot}/report", on_report)
         events = z.declare_subscriber(f"{prefix}/events", on_event)
         watch = z.liveliness().declare_subscriber(f"{prefix}/emulator", on_emulator, history=True)
         z.put(f"{prefix}/join", encode_info({"robot": robot, "instance": instance, "controller": name,
@@ -154,7 +160,8 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
         malformed = 0
         last_tick, last_action = -1, b""
         while True:
-            data = bytes(observations.recv().payload.to_bytes())
+            sample = observations.recv()
+            data = bytes(sample.payload.to_bytes())
             if state["refused"]:
                 has = "lost robot" if state["refused"] == "lost" else "another agent for robot"
                 raise Refused(f"refused: the emulator has {has} {robot}")
@@ -163,7 +170,8 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
             if not data or not state["accepted"]:  # a wake-up; or too early: the observation is re-sent
                 continue
             try:
-                target, obs = decode_observation(data)
+                image = sample.attachment.to_bytes() if sample.attachment is not None else None
+                target, obs = decode_observation(data, image)
             except WireError:
                 malformed += 1
                 continue
@@ -173,7 +181,7 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
             if obs.tick > last_tick:  # a repeated tick gets the same answer again, the agent steps once
                 last_tick, last_action = obs.tick, encode_action(robot, obs.tick, agent.step(obs))
             publisher.put(last_action)
-        del observations, events, watch, token
+        del observations, events, watch, token, reports
         return 0
     finally:
         z.close()

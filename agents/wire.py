@@ -30,9 +30,9 @@ def _dumps(obj: dict[str, Any]) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
 
-def _loads(data: bytes, kind: str) -> dict[str, Any]:
-    if len(data) > MAX_MESSAGE_BYTES:
-        raise WireError(f"{kind}: {len(data)} bytes, over the {MAX_MESSAGE_BYTES}-byte limit")
+def _loads(data: bytes, kind: str, limit: int = MAX_MESSAGE_BYTES) -> dict[str, Any]:
+    if len(data) > limit:
+        raise WireError(f"{kind}: {len(data)} bytes, over the {limit}-byte limit")
     try:
         obj = json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
@@ -68,15 +68,48 @@ def _hex(value: Any, key: str) -> bytes:
         raise WireError(f"{key}: not hex") from None
 
 
+MAX_IMAGE_BYTES = 4096 * 4096 * 3
+"""The largest camera image an Observation's attachment may carry."""
+
+
 def encode_observation(robot: int, obs: Observation) -> bytes:
-    return _dumps({"v": VERSION, "robot": robot, "tick": obs.tick, "t_s": obs.t_s,
-                   "proximity": list(obs.proximity), "floor": list(obs.floor), "wheel_steps": list(obs.wheel_steps),
-                   "rx": [{"payload": f.payload.hex(), "source": f.source, "rssi_dbm": f.rssi_dbm, "t_s": f.t_s}
-                          for f in obs.rx],
-                   "neighbours": [[n, r, b] for n, r, b in obs.neighbours]})
+    """The JSON part of an Observation; a camera image travels beside it (``image_attachment``)."""
+    obj: dict[str, Any] = {
+        "v": VERSION, "robot": robot, "tick": obs.tick, "t_s": obs.t_s,
+        "proximity": list(obs.proximity), "floor": list(obs.floor), "wheel_steps": list(obs.wheel_steps),
+        "rx": [{"payload": f.payload.hex(), "source": f.source, "rssi_dbm": f.rssi_dbm, "t_s": f.t_s} for f in obs.rx],
+        "neighbours": [[n, r, b] for n, r, b in obs.neighbours]}
+    if obs.laser:
+        obj["laser"] = [float(r) for r in obs.laser]
+    if obs.fiducials is None or obs.fiducials:
+        obj["fiducials"] = None if obs.fiducials is None else [[int(i), float(d), float(b), float(o)]
+                                                               for i, d, b, o in obs.fiducials]
+    if obs.camera is not None:
+        height, width, channels = np.shape(obs.camera)
+        obj["camera"] = {"height_px": height, "width_px": width, "channels": channels, "encoding": "bgr8"}
+    return _dumps(obj)
 
 
-def decode_observation(data: bytes) -> tuple[int, Observation]:
+def image_attachment(obs: Observation) -> bytes | None:
+    """The camera image as raw bytes (rows top to bottom, pixels left to right, B G R, one byte each):
+    lossless, so a remote controller sees the very pixels an in-process one sees."""
+    return None if obs.camera is None else np.ascontiguousarray(obs.camera, dtype=np.uint8).tobytes()
+
+
+def _image(obj: dict, attachment: bytes | None) -> np.ndarray | None:
+    camera = obj.get("camera")
+    if camera is None:
+        return None
+    if not isinstance(camera, dict) or camera.get("encoding") != "bgr8" or camera.get("channels") != 3:
+        raise WireError("camera: expected {height_px, width_px, channels: 3, encoding: bgr8}")
+    height, width = _int(camera, "height_px"), _int(camera, "width_px")
+    size = height * width * 3
+    if not 0 < size <= MAX_IMAGE_BYTES or attachment is None or len(attachment) != size:
+        raise WireError(f"camera: the attachment must hold height_px x width_px x 3 = {size} bytes")
+    return np.frombuffer(attachment, np.uint8).reshape(height, width, 3).copy()
+
+
+def decode_observation(data: bytes, attachment: bytes | None = None) -> tuple[int, Observation]:
     obj = _loads(data, "observation")
     steps = obj.get("wheel_steps")
     if not isinstance(steps, list) or len(steps) != 2 or not all(isinstance(s, int) for s in steps):
@@ -96,10 +129,22 @@ def decode_observation(data: bytes) -> tuple[int, Observation]:
     if not isinstance(neighbours, list) or not all(
             isinstance(n, list) and len(n) == 3 and isinstance(n[0], int) for n in neighbours):
         raise WireError("neighbours: expected [id, range_m, bearing_rad] triples")
-    seen = tuple((n[0], *_floats({"n": n[1:]}, "neighbours")) for n in neighbours)
+    seen = tuple((n[0], *_floats({"neighbours": n[1:]}, "neighbours")) for n in neighbours)
+    laser = _floats(obj, "laser") if "laser" in obj else ()
+    fiducials: tuple | None = ()
+    if "fiducials" in obj:
+        marks = obj["fiducials"]
+        if marks is None:
+            fiducials = None
+        elif isinstance(marks, list) and all(isinstance(m, list) and len(m) == 4 and isinstance(m[0], int)
+                                             and not isinstance(m[0], bool) for m in marks):
+            fiducials = tuple((m[0], *_floats({"fiducials": m[1:]}, "fiducials")) for m in marks)
+        else:
+            raise WireError("fiducials: expected null or [id, distance_m, bearing_rad, orientation_rad] lists")
     return _int(obj, "robot"), Observation(t_s=t, tick=_int(obj, "tick"), proximity=_floats(obj, "proximity"),
                                            floor=_floats(obj, "floor"), wheel_steps=(steps[0], steps[1]),
-                                           rx=tuple(frames), neighbours=seen)
+                                           rx=tuple(frames), neighbours=seen, laser=laser, fiducials=fiducials,
+                                           camera=_image(obj, attachment))
 
 
 def encode_action(robot: int, tick: int, action: Action) -> bytes:
@@ -131,12 +176,37 @@ def decode_action(data: bytes) -> tuple[int, int, Action]:
                                                          leds=None if leds is None else tuple(leds))
 
 
+MAX_REPORT_BYTES = 64 << 20
+"""An agent's end-of-run report may be long (a value per tick): its own limit."""
+
+
+def encode_report(robot: int, report: dict[str, Any]) -> bytes:
+    """What an agent's ``report()`` says after the run (the scenario reads its metrics from it)."""
+    return _dumps({"v": VERSION, "robot": robot, "report": report})
+
+
+def decode_report(data: bytes) -> dict[str, Any]:
+    if len(data) > MAX_REPORT_BYTES:
+        raise WireError(f"report: {len(data)} bytes, over the {MAX_REPORT_BYTES}-byte limit")
+    try:
+        obj = json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise WireError(f"report: not JSON ({type(e).__name__})") from None
+    if not isinstance(obj, dict) or obj.get("v") != VERSION or not isinstance(obj.get("report"), dict):
+        raise WireError(f"report: not a version {VERSION} report")
+    return obj["report"]
+
+
 def encode_info(info: dict[str, Any]) -> bytes:
     return _dumps({"v": VERSION, **info})
 
 
+MAX_INFO_BYTES = 16 << 20
+"""The info is sent once and may carry a controller's data (seed 000's trained networks): its own limit."""
+
+
 def decode_info(data: bytes) -> dict[str, Any]:
-    return _loads(data, "info")
+    return _loads(data, "info", MAX_INFO_BYTES)
 
 
 def platform_to_dict(spec: PlatformSpec) -> dict[str, Any]:

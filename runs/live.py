@@ -46,8 +46,10 @@ from agents.wire import (
     WireError,
     decode_action,
     decode_info,
+    decode_report,
     encode_info,
     encode_observation,
+    image_attachment,
     platform_to_dict,
 )
 from runs.results import write_json
@@ -56,6 +58,8 @@ CLOCK_PERIOD_S = 0.1
 """Simulated seconds between messages on tb/S/clock."""
 RESEND_S = 0.05
 """Wall time after which an unanswered Observation is published again."""
+REPORT_TIMEOUT_S = 30.0
+"""How long the emulator waits for an agent's end-of-run report."""
 ACTION_QUEUE = 1 << 17
 """Messages the action channel holds before zenoh's receiving thread would wait for the simulation."""
 
@@ -126,6 +130,7 @@ class LiveHub:
         self._closing = threading.Event()
         self._watchdog = threading.Thread(target=self._watch, daemon=True, name="live-watchdog")
         self._watchdog.start()
+        self.reports: dict[int, dict[str, Any]] = {}
         self.joined: dict[str, dict[str, Any]] = {}
         """What each agent instance reported on joining (robot, controller, version), by instance."""
         self.now_s = 0.0
@@ -314,11 +319,11 @@ class LiveHub:
             link.waiting_tick, link.action = obs.tick, None
         # Re-sent until answered: a subscription may still be propagating; agents answer a repeated
         # tick with the action they already computed, so an agent never steps twice.
-        message = encode_observation(robot_id, obs)
+        message, image = encode_observation(robot_id, obs), image_attachment(obs)
         self.tick_clock(obs.t_s)
         start = time.monotonic()
         deadline, resend = start + self.deadline_s, start + RESEND_S
-        self.publishers[robot_id].put(message)
+        self.publishers[robot_id].put(message, attachment=image)
         self._waiting_since = start
         try:
             while link.action is None and not link.lost:
@@ -328,7 +333,7 @@ class LiveHub:
                 if now >= deadline:
                     break
                 if now >= resend:
-                    self.publishers[robot_id].put(message)
+                    self.publishers[robot_id].put(message, attachment=image)
                     resend, self._waiting_since = now + RESEND_S, now
         finally:
             self._waiting_since = None
@@ -346,7 +351,7 @@ class LiveHub:
         """Publish and return at once: the robot keeps its latest action, whichever tick it answered."""
         self.pace(obs.t_s, link.info.control_period_s if link.info else 0.064)
         self.tick_clock(obs.t_s)
-        self.publishers[robot_id].put(encode_observation(robot_id, obs))
+        self.publishers[robot_id].put(encode_observation(robot_id, obs), attachment=image_attachment(obs))
         while (sample := self.actions.try_recv()) is not None:  # whatever arrived since the last tick
             self._take(sample)
         with self.lock:
@@ -361,6 +366,18 @@ class LiveHub:
         self.tracker.put(encode_info({"t_s": frame.t_s, "frame": frame.frame_number, "tracks": [
             {"id": int(t.track_id), "x_m": float(t.x_m), "y_m": float(t.y_m),
              "heading_rad": None if t.heading_rad is None else float(t.heading_rad)} for t in frame.tracks]}))
+
+    def report(self, robot_id: int) -> dict[str, Any]:
+        """What robot ``robot_id``'s agent reports now: asked every time, as a scenario may read it during
+        the run too (in lockstep every agent has answered every tick before now, so it reports what an
+        in-process agent would). A lost agent's is the last it gave (nothing if it never gave one)."""
+        if not self.links[robot_id].lost:
+            for reply in self.z.get(f"{self.prefix}/robot/{robot_id}/report", timeout=REPORT_TIMEOUT_S):
+                if reply.ok is not None:
+                    with contextlib.suppress(WireError):
+                        self.reports[robot_id] = decode_report(bytes(reply.ok.payload.to_bytes()))
+                    break
+        return self.reports.get(robot_id, {})
 
     def drivers(self) -> dict[str, dict[str, Any]]:
         """Per robot, what drove it: the accepted agent's instance and what it reported on joining."""
@@ -394,6 +411,10 @@ class RemoteAgent:
 
     def step(self, obs: Observation) -> Action:
         return self.hub.exchange(self.robot_id, obs)
+
+    def report(self) -> dict[str, Any]:
+        """The agent's end-of-run ``report()``, asked over zenoh (what the scenario's metrics read)."""
+        return self.hub.report(self.robot_id)
 
 
 PASSWORD_VARIABLE = "TESTBED_ZENOH_PASSWORD"

@@ -228,3 +228,23 @@ def test_no_secret_reaches_stdout(tmp_path):
     for log in (tmp_path / "x").rglob("*"):
         if log.is_file():
             assert b"s3cret-Pw" not in log.read_bytes(), log
+
+
+def test_every_observation_field_round_trips_exactly_images_included():
+    """Neighbours (a sensing chain), a laser scan, fiducials (and a failed fiducial camera), and a camera image
+    as the raw attachment: the remote controller sees what the in-process one sees."""
+    import numpy as np
+
+    from agents.api import Observation
+    from agents.wire import encode_observation, image_attachment
+
+    image = np.random.default_rng(1).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    for fiducials in (((3, 1.25, -0.5, 0.1),), None):
+        obs = Observation(t_s=1.5, tick=3, proximity=(0.1,), floor=(), wheel_steps=(1, 2),
+                          neighbours=((-1, 0.05, 0.3), (2, 0.08, -1e-9)), laser=(0.5, 8.0, 1 / 3), fiducials=fiducials,
+                          camera=image)
+        robot, back = decode_observation(encode_observation(4, obs), image_attachment(obs))
+        assert robot == 4 and np.array_equal(back.camera, image)
+        assert (back.neighbours, back.laser, back.fiducials) == (obs.neighbours, obs.laser, obs.fiducials)
+    with pytest.raises(WireError, match="camera"):
+        decode_observation(encode_observation(4, obs), image_attachment(obs)[:-1])

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -17,6 +18,17 @@ from testbed.arena import Arena
 
 AGENT_FACTORY: ContextVar[Callable[..., Any]] = ContextVar("agent_factory", default=load_controller)
 """Builds a scenario's agents; live mode swaps in one that returns proxies for remote agents."""
+
+
+@contextlib.contextmanager
+def in_process_agents() -> Iterator[None]:
+    """Agents built inside this block are in-process, live mode or not: for simulations a scenario runs for
+    its own ends (seed 000's training chains), whose robots are not the run's and have no remote agents."""
+    token = AGENT_FACTORY.set(load_controller)
+    try:
+        yield
+    finally:
+        AGENT_FACTORY.reset(token)
 
 
 def make_agent(controller: str, **kwargs: Any) -> Any:

@@ -56,12 +56,12 @@ import numpy as np
 import pymunk
 from pydantic import Field
 
-from agents.box_pusher import STATES, BoxPusherAgent
+from agents.box_pusher import STATES
 from agents.box_wire import ObserverPacket
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
-from runs.scenarios.base import RunResult
+from runs.scenarios.base import RunResult, make_agent
 from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import MOVABLE, Arena, MovableObject
@@ -263,7 +263,7 @@ class BoxTransportScenario:
         eye = ColumnCamera()
         agents = []
         for robot in world.robots:
-            agent = BoxPusherAgent()
+            agent = make_agent("box_pusher")
             world.add_agent(robot, agent, {"observer_index": robot.id, "peer_id": 1 - robot.id,
                                            "t_min_s": p.push_limits_s[0], "t_max_s": p.push_limits_s[1],
                                            **{k: getattr(p, k) for k in ("delta_tau_px", "push_s_per_px",
@@ -320,6 +320,7 @@ class BoxTransportScenario:
         done = reason in ("goal", "goal_px")
         seen = [(t, c, g) for t, c, g in frames if c is not None and g is not None]
         px_path = sum(math.dist(a[1], b[1]) for a, b in itertools.pairwise(seen))
+        reports = [agent.report() for agent in agents]
         metrics = {
             "stop_reason": reason, "completion_time_s": round(world.env.now, 3) if done else float("nan"),
             "path_efficiency": (start_d - end_d) / travelled if travelled > 1e-6 else float("nan"),
@@ -330,18 +331,19 @@ class BoxTransportScenario:
             "path_efficiency_px": ((math.dist(seen[0][1], seen[0][2]) - math.dist(seen[-1][1], seen[-1][2])) / px_path
                                    if px_path > 0 else float("nan")),
             "observer_frames": len(frames), "observer_incomplete_frames": len(frames) - len(seen),
-            "cooperative_pushes": sum(a.pushes["cooperative"] for a in agents),
-            "align_pushes": sum(a.pushes["align"] for a in agents),
-            "malformed_frames": sum(a.malformed for a in agents),
+            "cooperative_pushes": sum(r["pushes"]["cooperative"] for r in reports),
+            "align_pushes": sum(r["pushes"]["align"] for r in reports),
+            "malformed_frames": sum(r["malformed"] for r in reports),
         }
         robots = []
         end = world.env.now
-        for robot, agent in zip(world.robots, agents, strict=True):
+        for robot, report in zip(world.robots, reports, strict=True):
             spent = dict.fromkeys(STATES, 0.0)
-            marks = [(0.0, "search")] + [(t, to) for t, _, to in agent.transitions] + [(end, "")]
+            marks = [(0.0, "search")] + [(t, to) for t, _, to in report["transitions"]] + [(end, "")]
             for (t0, state), (t1, _) in itertools.pairwise(marks):
                 spent[state] += t1 - t0
-            entries = {f"{state}_entries": sum(1 for _, _, to in agent.transitions if to == state) for state in STATES}
+            entries = {f"{state}_entries": sum(1 for _, _, to in report["transitions"] if to == state)
+                       for state in STATES}
             robots.append({"robot": robot.id, "distance_m": robot.counters.distance_m,
                            **{f"{state}_s": round(v, 3) for state, v in spent.items()}, **entries,
                            "robot_collisions": robot.counters.robot_collisions})

@@ -25,7 +25,6 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
-from agents.caging import CagingFollowerAgent, CagingHeadAgent, CagingTailAgent
 from agents.chain_estimator import absolute, relative
 from runs.scenarios.base import RunResult
 from runs.scenarios.chain import Chain, ChainParams, head_schedule, period_of, scale_of, trained_nets
@@ -104,9 +103,9 @@ class CagingScenario:
                 "initial_headings": dict.fromkeys(range(1, p.robots + 1), 0.0), "assist": p.assist,
                 "window_steps": p.window_steps, "turn_threshold_rad": p.turn_threshold_rad}
 
-        def make(k: int):
-            return CagingTailAgent() if k == 1 else CagingHeadAgent() if k == p.robots else CagingFollowerAgent()
-        chain = Chain(q, run.seed, head_schedule(q), make, lambda k: {**common, **(tail if k == 1 else {})},
+        def controller(k: int) -> str:
+            return "caging_tail" if k == 1 else "caging_head" if k == p.robots else "caging_follower"
+        chain = Chain(q, run.seed, head_schedule(q), controller, lambda k: {**common, **(tail if k == 1 else {})},
                       start=(*start, heading), obj=(centre, p.object_radius_m * s))
         recorder = TrajectoryRecorder(chain.world, run.record.trajectory_rate_hz)
         steps = max(2, round(run.duration_s / period_of(q)))
@@ -118,12 +117,12 @@ class CagingScenario:
         gaps = np.diff(np.concatenate([angles, [angles[0] + 360.0]]))
         radial_error = np.abs(radii - cage)
         caged = bool((radial_error < p.radial_tolerance_m * s).all() and gaps.max() < p.max_gap_deg)
-        events = dict(chain.agents[p.robots].events + chain.agents[1].events)
-        tail_agent: CagingTailAgent = chain.agents[1]
+        head, tail = chain.agents[p.robots].report(), chain.agents[1].report()
+        events = dict(head["events"] + tail["events"])
         centre_error = float("nan")
-        if tail_agent.centre_estimate is not None:
+        if tail["centre_estimate"] is not None:
             step = events["tail_inferred_caging"]
-            in_tail_frame = relative(tail_agent.odometry[step], tuple(tail_agent.centre_estimate))
+            in_tail_frame = relative(tuple(tail["odometry"][step]), tuple(tail["centre_estimate"]))
             wx, wy = absolute(tuple(truth[step, 0]), in_tail_frame)  # where the Tail believes it is, in the world
             centre_error = math.hypot(wx - centre[0], wy - centre[1])
         period = period_of(q)

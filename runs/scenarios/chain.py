@@ -32,20 +32,19 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
 
-from agents.chain import ChainAgent
 from agents.chain_estimator import ChainNets, features, relative
-from agents.chain_tail import ChainTailAgent, pack_poses
+from agents.chain_tail import pack_poses
 from agents.mlp import train
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
 from runs.results import csv_bytes
-from runs.scenarios.base import RunResult
+from runs.scenarios.base import RunResult, in_process_agents, make_agent
 from runs.scenarios.columns import METRIC, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -119,10 +118,11 @@ class Chain:
     """A chain in a world: robots in a line along +x, Tail (chain index 1) at the back."""
 
     def __init__(self, p: ChainParams, seed: int, head_schedule: list[list[float]],
-                 make_agent: Callable[[int], Any] | None = None, extra_params: Callable[[int], dict] | None = None,
+                 controller: Callable[[int], str] | None = None, extra_params: Callable[[int], dict] | None = None,
                  radio: bool = False, start: tuple[float, float, float] | None = None,
                  obj: tuple[tuple[float, float], float] | None = None) -> None:
-        """``make_agent(k)`` and ``extra_params(k)`` by chain index (default: ``ChainAgent``, nothing);
+        """``controller(k)`` (a registered name) and ``extra_params(k)`` by chain index (default: ``chain``,
+        nothing);
         ``start`` is the Tail's pose (the others in a line ahead of it); ``obj`` a sensed virtual disc
         (centre, radius) that the range-and-bearing sensor reports as id -1."""
         s = scale_of(p)
@@ -152,7 +152,7 @@ class Chain:
             sensor = RangeBearingSensor(p.sensor_radius_m * s, sensor_rng, p.sensor_sigma_m * s,
                                         p.sensor_sigma_m / p.d_m)
             self.world.add_sensor(robot, "neighbours", self._reader(sensor, robot.id, record=k == 1))
-            agent = make_agent(k) if make_agent is not None else ChainAgent()
+            agent = make_agent(controller(k) if controller is not None else "chain")
             self.world.add_agent(robot, agent, {**params, "index": k, **(extra_params(k) if extra_params else {})},
                                  phase_s=0.0)
             self.agents[k] = agent
@@ -221,8 +221,9 @@ def trained_nets(p_json: str) -> ChainNets:
     for i, omega in enumerate(HEAD_OMEGAS_RAD_S):
         for j, k_t in enumerate(K_T_VALUES):
             q = p.model_copy(update={"robots": 3, "k_t": k_t})
-            chain = Chain(q, p.training_seed * 1000 + i * 10 + j, head_schedule(q, omega))
-            truth = chain.run(p.training_steps)
+            with in_process_agents():  # training data, not the run's robots: no agents of its own in live mode
+                chain = Chain(q, p.training_seed * 1000 + i * 10 + j, head_schedule(q, omega))
+                truth = chain.run(p.training_steps)
             rows += training_rows(truth, streams.get(f"training/{i}/{j}"), p.noise_replicas,
                                   p.noise_sigma_m * scale_of(p), p.heading_noise_rad)
     data = np.array(rows)[:, 2 + 9:]
@@ -296,7 +297,7 @@ class ChainScenario:
         nets = trained_nets(p.model_copy(update={"mode": "dataset"}).model_dump_json())
         tail_params = {"nets": {"x": nets.x.to_dict(), "y": nets.y.to_dict(), "theta": nets.theta.to_dict()},
                        "initial_headings": dict.fromkeys(range(1, p.robots + 1), 0.0)}
-        chain = Chain(p, run.seed, head_schedule(p), lambda k: ChainTailAgent() if k == 1 else ChainAgent(),
+        chain = Chain(p, run.seed, head_schedule(p), lambda k: "chain_tail" if k == 1 else "chain",
                       lambda k: tail_params if k == 1 else {}, radio=p.comm_every_steps > 0)
         if p.comm_every_steps:
             station = Basestation(chain.network, (0.6 * chain.scale, 0.35 * chain.scale, 0.3))
@@ -307,13 +308,13 @@ class ChainScenario:
                 station.send(pack_poses(step, [tuple(r.pose) for r in chain.world.robots]))
             chain.world.every(every, broadcast, phase_s=every + 0.001)
         truth = chain.run(steps)
-        tail: ChainTailAgent = chain.agents[1]
+        estimates = chain.agents[1].report()["estimates"]  # the Tail's, in its frame
         rows, per_robot = [], []
         accuracy = p.accuracy_m * chain.scale
         for k in range(3, p.robots + 1):
             errors = []
             for t in range(len(truth)):
-                est = tail.estimator.estimate(k, t, tail.odometry[t]) if t < len(tail.odometry) else None
+                est = estimates[str(k)][t] if t < len(estimates[str(k)]) else None
                 if est is None:
                     continue
                 true_rel = relative(tuple(truth[t, 0]), tuple(truth[t, k - 1, :2]))

@@ -22,10 +22,8 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
-from agents.circle import CircleAgent
-from agents.follower import FollowerAgent
 from runs.scenarios.autopercep import ROBOT_HEIGHT_M, WALL_HEIGHT_M
-from runs.scenarios.base import RunResult
+from runs.scenarios.base import RunResult, make_agent
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -102,8 +100,8 @@ class LeaderFollowerScenario:
             a = start - k * p.follow_distance_m / p.circle_radius_m
             world.add_robot(OSOYOO, (cx + p.circle_radius_m * math.cos(a), cy + p.circle_radius_m * math.sin(a),
                                      a + math.pi / 2))
-        world.add_agent(world.robots[0], CircleAgent(), {"speed_m_s": p.leader_speed_m_s,
-                                                          "radius_m": p.circle_radius_m})
+        world.add_agent(world.robots[0], make_agent("circle"), {"speed_m_s": p.leader_speed_m_s,
+                                                                 "radius_m": p.circle_radius_m})
         walls = arena.wall_segments()
         cam = p.camera
         camera_params = {"width_px": cam.width_px, "height_px": cam.height_px, "hfov_deg": cam.hfov_deg,
@@ -111,7 +109,7 @@ class LeaderFollowerScenario:
                          "robot_radius_m": OSOYOO.radius_m}
         followers, truth = [], {k: [] for k in range(1, p.robots)}
         for robot in world.robots[1:]:
-            agent = FollowerAgent()
+            agent = make_agent("follower")
             world.add_agent(robot, agent, {"kp": p.kp, "follow_distance_m": p.follow_distance_m,
                                            "lookahead_m": p.lookahead_m, "camera": camera_params})
             followers.append(agent)
@@ -140,7 +138,7 @@ class LeaderFollowerScenario:
             gap = np.hypot(*(samples[after, k, :2] - samples[after, k - 1, :2]).T)
             error = np.abs(gap - p.follow_distance_m)
             dist_err, angle_err, lost, ticks = [], [], 0, 0
-            for (t_s, own, predecessor), seen in zip(truth[k], agent.detections, strict=True):
+            for (t_s, own, predecessor), seen in zip(truth[k], agent.report()["detections"], strict=True):
                 if t_s < p.warmup_s:
                     continue
                 ticks += 1
