@@ -128,6 +128,18 @@ class DeployLeaderAgent:
             self.fail("communication_failure", unanswered, t)
 
     # --- the loop -----------------------------------------------------------------------------------
+    def report(self) -> dict:
+        """The mission as the leader saw it, for the scenario's loop functions (``state``) and its metrics
+        (JSON: the outcome by robot id as a string)."""
+        number = lambda v: None if v is None else float(v)  # noqa: E731
+        return {"state": self.state, "home_reached": bool(self.home_reached),
+                "events": [[float(t), kind, int(robot)] for t, kind, robot in self.events],
+                "outcome": {str(k): {**o, "sdn_s": number(o["sdn_s"]), "done_s": number(o["done_s"])}
+                            for k, o in self.outcome.items()},
+                "plans": self.plans, "replans": self.replans, "plan_failures": self.plan_failures,
+                "relocalizations": self.relocalizations, "crowded_scans": self.crowded_scans,
+                "pose": [float(v) for v in self.pose], "malformed": self.malformed}
+
     def step(self, obs: Observation) -> Action:
         self.tx: list[TxFrame] = []
         t = obs.t_s

@@ -43,6 +43,9 @@ class DeploySimpleAgent:
         self.malformed = 0
         self.at_position = False
 
+    def report(self) -> dict:
+        return {"state": self.state, "malformed": self.malformed}
+
     def step(self, obs: Observation) -> Action:
         tx = []
         messages, malformed = incoming(obs.rx)

@@ -51,13 +51,11 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from agents.deploy_leader import DeployLeaderAgent
-from agents.deploy_simple import DeploySimpleAgent
 from agents.deploy_wire import START, Message
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
-from runs.scenarios.base import RunResult
+from runs.scenarios.base import RunResult, make_agent
 from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -174,7 +172,7 @@ class AssistScenario:
         world.attach_radio(network)
         operator = Basestation(network, (HOME[0], HOME[1] + 0.5, 1.0))
         team = [{"id": k + 1, "target": SITES[s][0], "assist": SITES[s][1]} for k, s in enumerate(sites)]
-        lead = DeployLeaderAgent()
+        lead = make_agent("deploy_leader")
         world.add_agent(leader, lead, {"walls": [list(map(list, w)) for w in arena.wall_segments()],
                                        "bounds_m": [0.0, 0.0, *SIZE_M], "home": list(HOME), "team": team,
                                        "command_s": p.command_s, "tolerance_m": p.tolerance_m,
@@ -185,7 +183,7 @@ class AssistScenario:
                          "robot_radius_m": AMIGOBOT.radius_m}
         simples = []
         for robot in world.robots[1:]:
-            agent = DeploySimpleAgent()
+            agent = make_agent("deploy_simple")
             world.add_agent(robot, agent, {"follow_m": p.follow_m, "camera": camera_params,
                                            "blob_top_m": ROBOT_HEIGHT_M})
             world.add_sensor(robot, "camera", self._eye(world, robot.id, cam))
@@ -194,15 +192,16 @@ class AssistScenario:
         self._faults(world, network, p, simples)
 
         def start(t_s: float) -> None:  # the operator repeats Start until the leader leaves Wait
-            if lead.state == "wait":
+            if lead.report()["state"] == "wait":
                 operator.send(Message(START, 1).encode(), leader.id)
         world.every(1.0, start, phase_s=1.0)
-        world.every(1.0, lambda t: world.stop("mission_over") if lead.state == "done" else None, phase_s=1.5)
+        world.every(1.0, lambda t: world.stop("mission_over") if lead.report()["state"] == "done" else None,
+                    phase_s=1.5)
         placed: dict[int, tuple[float, float]] = {}
 
         def note_placed(t_s: float) -> None:  # where each robot stood when it took up its sensor role
             for robot, agent in zip(world.robots[1:], simples, strict=True):
-                if agent.state == "sensor_net" and robot.id not in placed:
+                if robot.id not in placed and agent.report()["state"] == "sensor_net":
                     placed[robot.id] = robot.pose[:2]
         world.every(0.5, note_placed, phase_s=0.25)
         recorder = TrajectoryRecorder(world, run.record.trajectory_rate_hz)
@@ -244,7 +243,7 @@ class AssistScenario:
             since: dict[str, float] = {}
 
             def motor(t_s: float) -> None:
-                if simples[0].state == "sdn":
+                if simples[0].report()["state"] == "sdn":
                     since.setdefault("sdn", t_s)
                     if t_s - since["sdn"] >= p.fault_at_s:
                         world.robots[1].drive.enabled = False
@@ -262,15 +261,16 @@ class AssistScenario:
                 return (left + int(slip["steps"]), right)
             world.add_sensor(leader, "wheel_steps", steps)
 
-    def _result(self, run, world, reason, lead: DeployLeaderAgent, simples, team, recorder, placed) -> RunResult:
+    def _result(self, run, world, reason, lead, simples, team, recorder, placed) -> RunResult:
         robots, deployed = [], 0
-        failures = [e for e in lead.events if e[1] not in ("deployed", "home")]
-        for member, agent in zip(team, simples, strict=True):
+        leader, reports = lead.report(), [agent.report() for agent in simples]
+        failures = [e for e in leader["events"] if e[1] not in ("deployed", "home")]
+        for member, simple in zip(team, reports, strict=True):
             k = member["id"]
-            out = lead.outcome[k]
+            out = leader["outcome"][str(k)]
             x, y, _ = world.robots[k].pose
             error = math.dist((x, y), member["target"])
-            ok = out["deployed"] and agent.state == "sensor_net"
+            ok = out["deployed"] and simple["state"] == "sensor_net"
             deployed += ok
             fail = out["failure"]
             robots.append({
@@ -279,25 +279,25 @@ class AssistScenario:
                 "placement_error_m": math.dist(placed[k], member["target"]) if k in placed else float("nan"),
                 "deploy_time_s": out["done_s"] - out["sdn_s"] if None not in (out["done_s"], out["sdn_s"])
                 else float("nan"),
-                "state": agent.state, "chaining_ok": out["chained"],
+                "state": simple["state"], "chaining_ok": out["chained"],
                 "marker_detection_ok": fail != "cant_detect_marker" and out["sdn_s"] is not None,
                 "communication_ok": out["messages_ok"] and fail != "communication_failure",
                 "localization_ok": fail != "localization_drift",
                 "navigation_ok": out["sdn_s"] is not None,
-                "path_planning_ok": lead.plan_failures == 0,
+                "path_planning_ok": leader["plan_failures"] == 0,
                 "distance_m": world.robots[k].counters.distance_m,
                 "wall_collisions": world.robots[k].counters.wall_collisions})
         metrics = {"stop_reason": reason, "mission_time_s": world.env.now, "team_size": len(team),
                    "deployed": deployed, "success_rate": deployed / len(team), "all_deployed": deployed == len(team),
-                   "leader_home": lead.home_reached, "leader_state": lead.state,
+                   "leader_home": leader["home_reached"], "leader_state": leader["state"],
                    "failures": ";".join(f"{e[1]}@{e[2]}" for e in failures),
-                   "replans": lead.replans, "plans": lead.plans, "relocalizations": lead.relocalizations,
-                   "crowded_scans": lead.crowded_scans,
-                   "leader_localization_error_m": math.dist(lead.pose[:2], world.robots[0].pose[:2]),
-                   "malformed_frames": lead.malformed + sum(a.malformed for a in simples)}
+                   "replans": leader["replans"], "plans": leader["plans"],
+                   "relocalizations": leader["relocalizations"], "crowded_scans": leader["crowded_scans"],
+                   "leader_localization_error_m": math.dist(leader["pose"][:2], world.robots[0].pose[:2]),
+                   "malformed_frames": leader["malformed"] + sum(r["malformed"] for r in reports)}
         robots.insert(0, {"robot": 0, "role": "leader", "distance_m": world.robots[0].counters.distance_m,
                           "wall_collisions": world.robots[0].counters.wall_collisions})
-        status = "ok" if lead.state == "done" else "timeout"
+        status = "ok" if leader["state"] == "done" else "timeout"
         return RunResult(status=status, metrics=metrics, robots=robots,
                          trajectories=recorder.rows() if run.record.trajectories else None, sim_time_s=world.env.now)
 
