@@ -27,7 +27,7 @@ from agents.wire import (
     decode_info,
     decode_observation,
     encode_action,
-    encode_info,
+    encode_join,
     encode_report,
     platform_from_dict,
     rng_from_dict,
@@ -154,8 +154,7 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
         reports = z.declare_queryable(f"{prefix}/robot/{robot}/report", on_report)
         events = z.declare_subscriber(f"{prefix}/events", on_event)
         watch = z.liveliness().declare_subscriber(f"{prefix}/emulator", on_emulator, history=True)
-        z.put(f"{prefix}/join", encode_info({"robot": robot, "instance": instance, "controller": name,
-                                             "version": agent_version()}))
+        z.put(f"{prefix}/join", encode_join(robot, instance, name, agent_version()))
         token = z.liveliness().declare_token(f"{prefix}/agent/{robot}/{instance}")  # ready: subscribed first
         malformed = 0
         last_tick, last_action = -1, b""

@@ -197,6 +197,11 @@ def decode_report(data: bytes) -> dict[str, Any]:
     return obj["report"]
 
 
+def encode_join(robot: int, instance: str, controller: str, version: str) -> bytes:
+    """What an agent says on ``tb/S/join`` before declaring its token: who drives the robot."""
+    return _dumps({"v": VERSION, "robot": robot, "instance": instance, "controller": controller, "version": version})
+
+
 def encode_info(info: dict[str, Any]) -> bytes:
     return _dumps({"v": VERSION, **info})
 

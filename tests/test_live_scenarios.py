@@ -16,8 +16,8 @@ SCENARIOS = [  # (experiment, --set overrides for a short run)
     ("chain_estimate.toml", ["duration_s=3", "params.epochs=3", "params.training_steps=20"]),  # neighbours
     ("caging.toml", ["duration_s=3", "params.chain.epochs=3", "params.chain.training_steps=20"]),
     ("box_a.toml", ["duration_s=3"]),  # column-camera images and Observer packets over the radio
-    ("autopercep.toml", ["duration_s=0.5"]),
-    ("assist.toml", ["duration_s=40"]),  # laser, fiducials, CMUcam-like images; loop functions read report()  # no controllers: the paper's MoCap loop function drives the cars
+    ("autopercep.toml", ["duration_s=0.5"]),  # no controllers: the paper's MoCap loop function drives the cars
+    ("assist.toml", ["duration_s=40"]),  # laser, fiducials, CMUcam-like images; loop functions read report()
 ]
 
 
