@@ -112,6 +112,9 @@ class RandomWalkAgent:
         self.population.reset(PopulationInfo((info.robot_id,), info.platform, info.control_period_s,
                                              info.params, info.rng))
 
+    def report(self) -> dict:
+        return {"beacons_heard": int(self.population.heard_total[0])}
+
     def step(self, obs: Observation) -> Action:
         action = self.population.step(PopulationObservation(
             obs.t_s, obs.tick, np.asarray([obs.proximity]), np.asarray([obs.floor]),

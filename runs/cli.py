@@ -67,6 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_live(args: argparse.Namespace) -> int:
     from runs.live import run_live
+    from runs.scenarios import get_scenario
     from runs.spec import expand, load_experiment
 
     if args.factor <= 0:
@@ -77,6 +78,10 @@ def cmd_live(args: argparse.Namespace) -> int:
     runs = {r.run_id: r for r in expand(spec)}
     if args.run not in runs:
         raise SpecError("--run", f"no run {args.run!r}; runs are {min(runs)} to {max(runs)}")
+    refusal = getattr(get_scenario(spec.scenario), "live_refusal", lambda p: None)(runs[args.run].params)
+    if refusal:
+        field, why = refusal.split(": ", 1)
+        raise SpecError(field, why)
     out = Path(args.out)
     result = run_live(runs[args.run], out, args.listen, agents=args.agents, deadline_s=args.deadline_s,
                       startup_timeout_s=args.startup_timeout_s, spec=spec, mode=args.mode, factor=args.factor,

@@ -18,6 +18,7 @@ SCENARIOS = [  # (experiment, --set overrides for a short run)
     ("box_a.toml", ["duration_s=3"]),  # column-camera images and Observer packets over the radio
     ("autopercep.toml", ["duration_s=0.5"]),  # no controllers: the paper's MoCap loop function drives the cars
     ("assist.toml", ["duration_s=40"]),  # laser, fiducials, CMUcam-like images; loop functions read report()
+    ("scale.toml", ["duration_s=2", "params.interface=per_robot", "grid.robots=[10]"]),
 ]
 
 
@@ -35,3 +36,11 @@ def test_live_with_spawned_agents_gives_the_bytes_of_testbed_run(tmp_path, exper
     assert main(["live", spec, "--out", str(tmp_path / "live"), "--listen", f"tcp/127.0.0.1:{free_port()}",
                  *overrides]) == 0
     assert digests(tmp_path / "live") == digests(tmp_path / "inproc")
+
+
+def test_live_refuses_the_population_interface_in_one_line(tmp_path, capsys):
+    code = main(["live", str(ROOT / "runs/experiments/scale.toml"), "--out", str(tmp_path / "x"),
+                 "--listen", f"tcp/127.0.0.1:{free_port()}"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith("error: params.interface: the population interface") and "\n" not in err
+    assert not (tmp_path / "x").exists()

@@ -18,10 +18,10 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from agents.random_walk import RandomWalkAgent, RandomWalkPopulation
+from agents.random_walk import RandomWalkPopulation
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS, RadioNetwork
-from runs.scenarios.base import RunResult
+from runs.scenarios.base import RunResult, make_agent
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -83,6 +83,13 @@ class ScaleScenario:
     def arena(self, p: ScaleParams) -> Arena:
         return Arena(area_m=table_m(p), lines=p.lines)
 
+    def live_refusal(self, p: ScaleParams) -> str | None:
+        """Why ``testbed live`` cannot run these parameters (None: it can)."""
+        if p.interface == "population":
+            return ("params.interface: the population interface steps every robot in one call in this process; "
+                    "live mode runs one agent per robot: set params.interface=\"per_robot\"")
+        return None
+
     def check(self, p: ScaleParams) -> None:
         fit = capacity((0.0, 0.0, *table_m(p)), EPUCK.radius_m)
         if p.robots > fit:
@@ -107,11 +114,11 @@ class ScaleScenario:
             population = world.add_population("epuck", robots, agent, params)
             heard = lambda: agent.heard_total  # noqa: E731
         else:
-            agents = [RandomWalkAgent() for _ in robots]
+            agents = [make_agent("random_walk") for _ in robots]
             for robot, a in zip(robots, agents, strict=True):
                 world.add_agent(robot, a, params, phase_s=0.0)
             population = None
-            heard = lambda: np.array([a.population.heard_total[0] for a in agents])  # noqa: E731
+            heard = lambda: np.array([a.report()["beacons_heard"] for a in agents])  # noqa: E731
         recorder = TrajectoryRecorder(world, run.record.trajectory_rate_hz) if run.record.trajectories else None
         world.run(run.duration_s)
         heard_total = heard()
