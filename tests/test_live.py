@@ -76,17 +76,24 @@ def test_lockstep_with_spawned_agents_equals_the_in_process_run(tmp_path):
     assert len(events["session"]) == 16  # not guessable: 64 random bits
 
 
-def start_external(tmp_path, spec, session, port, **kwargs):
+def start_external(tmp_path, spec, session, port, name="live", **kwargs):
+    """An emulator for external agents in a thread, writing tmp_path/name; its LiveResult lands in result."""
     experiment = load_experiment(spec)
     run = expand(experiment)[0]
     result = {}
 
     def emulator():
-        result["live"] = run_live(run, tmp_path / "live", f"tcp/127.0.0.1:{port}", agents="external",
+        result["live"] = run_live(run, tmp_path / name, f"tcp/127.0.0.1:{port}", agents="external",
                                   spec=experiment, session_id=session, **kwargs)
-    thread = threading.Thread(target=emulator)
+    thread = threading.Thread(target=emulator, daemon=True)
     thread.start()
     return thread, result
+
+
+def stop(processes) -> None:
+    for p in processes:
+        p.kill()
+        p.wait()
 
 
 class ClockWatch:
@@ -134,9 +141,7 @@ def test_killing_an_agent_mid_run_stops_that_robot_and_the_run_goes_on(tmp_path)
         assert not thread.is_alive()
     finally:
         clock.close()
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     live = result["live"]
     assert live.summary_status == "agent_lost" and live.lost == [1]
     import pandas as pd
@@ -166,6 +171,9 @@ def test_fuzzed_actions_are_dropped_and_counted_never_a_crash(tmp_path):
     try:
         pubs = {r: z.declare_publisher(f"tb/{session}/robot/{r}/act") for r in (0, 1, 7)}
         clock.wait_for(1.0)
+        deadline = time.monotonic() + 30  # zenoh sends nothing until the emulator's subscription is known here
+        while not all(p.matching_status.matching for p in pubs.values()) and time.monotonic() < deadline:
+            time.sleep(0.01)
         valid = json.loads(encode_action(0, 0, Action()).decode())
         while sent < 10_000:
             kind = sent % 6
@@ -189,13 +197,11 @@ def test_fuzzed_actions_are_dropped_and_counted_never_a_crash(tmp_path):
     finally:
         clock.close()
         z.close()
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     live = result["live"]
     assert fuzzed_until < 400.0  # the run was still going when the last message went out
     assert live.summary_status == "ok" and live.lost == []
-    assert sum(v for k, v in live.counters.items() if k.startswith("dropped_")) >= 9_000
+    assert sum(v for k, v in live.counters.items() if k.startswith("dropped_")) >= 9_000, live.counters
     assert digest(tmp_path / "live") == digest(tmp_path / "inproc")  # the run itself was untouched
 
 
@@ -223,9 +229,7 @@ def test_readme_steps_for_external_agents(tmp_path):
         out, _ = emulator.communicate(timeout=120)
     finally:
         emulator.kill()
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     assert emulator.returncode == 0 and "status=ok" in out
     assert (tmp_path / "ext/runs.csv").exists()
 
@@ -302,9 +306,7 @@ def test_live_lamp_publishes_tracker_frames_on_zenoh_and_swistrack(tmp_path):
         del sub
     finally:
         z.close()
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     assert not thread.is_alive()
     assert frames and {"t_s", "frame", "tracks"} <= set(frames[0]) and len(frames[-1]["tracks"]) >= 9
     lines = b"".join(data).split(b"\r\n")

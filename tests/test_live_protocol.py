@@ -13,23 +13,9 @@ import pytest
 
 from agents.wire import WireError, decode_action, decode_info, decode_observation
 from runs.cli import main
-from runs.live import run_live
-from runs.spec import expand, load_experiment
-from tests.test_live import agent_process, digest, free_port, spec_file
+from tests.test_live import agent_process, digest, free_port, spec_file, start_external, stop
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def start_emulator(tmp_path, spec, session, port, name="live", **kwargs):
-    experiment = load_experiment(spec)
-    result = {}
-
-    def emulator():
-        result["live"] = run_live(expand(experiment)[0], tmp_path / name, f"tcp/127.0.0.1:{port}",
-                                  agents="external", spec=experiment, session_id=session, **kwargs)
-    thread = threading.Thread(target=emulator, daemon=True)
-    thread.start()
-    return thread, result
 
 
 def minimal_client():
@@ -52,7 +38,7 @@ def test_the_minimal_client_in_docs_drives_a_live_run(tmp_path):
     """docs/minimal_client.py, run as a plain script (no project imports), completes a lockstep run."""
     spec = spec_file(tmp_path, duration=5.0, robots=2)
     port, session = free_port(), "mini" + os.urandom(4).hex()
-    thread, result = start_emulator(tmp_path, spec, session, port)
+    thread, result = start_external(tmp_path, spec, session, port)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     clients = [subprocess.Popen([sys.executable, str(ROOT / "docs/minimal_client.py"), "--session", session,
                                  "--connect", f"tcp/127.0.0.1:{port}", "--robot", str(r)], cwd=ROOT / "docs",
@@ -74,7 +60,7 @@ def test_an_oversize_frame_is_dropped_and_counted_and_the_run_goes_on(tmp_path):
     client = minimal_client()
     spec = spec_file(tmp_path, duration=3.0, robots=2)
     port, session = free_port(), "big" + os.urandom(4).hex()
-    thread, result = start_emulator(tmp_path, spec, session, port)
+    thread, result = start_external(tmp_path, spec, session, port)
 
     def oversize(obs, info):
         action = client.drive(obs, info)
@@ -110,7 +96,7 @@ def test_agents_listen_nowhere_and_another_peer_cannot_forge_their_observations(
     spec = spec_file(tmp_path, duration=20.0, robots=2)
     assert main(["run", str(spec), "--out", str(tmp_path / "inproc"), "--quiet"]) == 0
     port, session = free_port(), "forge" + os.urandom(4).hex()
-    thread, result = start_emulator(tmp_path, spec, session, port)
+    thread, result = start_external(tmp_path, spec, session, port)
     agents = [agent_process(r, session, port) for r in range(2)]
     forger = zenoh.open(zenoh_config(listen=f"tcp/127.0.0.1:{free_port()}", connect=f"tcp/127.0.0.1:{port}"))
     try:
@@ -125,9 +111,7 @@ def test_agents_listen_nowhere_and_another_peer_cannot_forge_their_observations(
         thread.join(timeout=5)
     finally:
         forger.close()
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     live = result["live"]
     assert live.summary_status == "ok" and live.counters.get("late", 0) == 0, live
     assert digest(tmp_path / "live") == digest(tmp_path / "inproc")
@@ -140,7 +124,7 @@ def test_one_agent_per_robot_a_second_and_a_replacement_are_refused(tmp_path):
     spec = spec_file(tmp_path, duration=600.0, robots=2)  # about 10 s of wall time in lockstep
     assert main(["run", str(spec), "--out", str(tmp_path / "inproc"), "--quiet"]) == 0
     port, session = free_port(), "dup" + os.urandom(4).hex()
-    thread, result = start_emulator(tmp_path, spec, session, port, deadline_s=2.0)
+    thread, result = start_external(tmp_path, spec, session, port, deadline_s=2.0)
     agents = [agent_process(r, session, port) for r in range(2)]
     time.sleep(1.0)
     duplicate = subprocess.run([sys.executable, "-m", "agents", "beacon", "--robot", "0", "--session", session,
@@ -169,9 +153,7 @@ def test_one_agent_per_robot_a_second_and_a_replacement_are_refused(tmp_path):
         assert {"v": 2, "event": "agent_refused", "robot": 0, "instance": "rogue123", "reason": "duplicate"} in seen
         thread.join(timeout=300)
     finally:
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     assert result["live"].summary_status == "ok" and result["live"].counters.get("refused_duplicate") == 1
     assert digest(tmp_path / "live") == digest(tmp_path / "inproc")
     events = json.loads((tmp_path / "live/live_events.json").read_text())
@@ -179,7 +161,7 @@ def test_one_agent_per_robot_a_second_and_a_replacement_are_refused(tmp_path):
 
     session = "lost" + os.urandom(4).hex()
     port = free_port()
-    thread, result = start_emulator(tmp_path, spec, session, port, name="lost", deadline_s=2.0)
+    thread, result = start_external(tmp_path, spec, session, port, name="lost", deadline_s=2.0)
     agents = [agent_process(r, session, port) for r in range(2)]
     try:
         deadline = time.monotonic() + 60
@@ -194,9 +176,7 @@ def test_one_agent_per_robot_a_second_and_a_replacement_are_refused(tmp_path):
                                      text=True, timeout=60)
         thread.join(timeout=300)
     finally:
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     assert replacement.returncode == 2 and replacement.stderr.startswith("error: refused: robot 1 is lost"), \
         replacement
     assert result["live"].summary_status == "agent_lost" and result["live"].lost == [1]

@@ -22,7 +22,7 @@ from agents.wire import (
 )
 from runs.live import run_live
 from runs.spec import expand, load_experiment
-from tests.test_live import agent_process, free_port, spec_file
+from tests.test_live import agent_process, free_port, spec_file, stop
 
 SCHEMAS = Path(__file__).resolve().parents[1] / "docs/schemas"
 
@@ -121,9 +121,7 @@ def test_what_a_live_run_sends_validates(tmp_path):
     finally:
         del sub
         z.close()
-        for a in agents:
-            a.kill()
-            a.wait()
+        stop(agents)
     assert result["live"].summary_status == "ok"
     # what the emulator sends (a peer of the session does not see the agents' actions and joins: the
     # emulator does not forward between peers; those are checked through their encoders above and below)
