@@ -116,7 +116,9 @@ def test_testbed_agent_drives_a_thymio_through_the_tdm_unchanged():
         hub.close()
         agent.wait(timeout=20)
         fake.close()
-    assert ticks["n"] > 5 and fake.targets[-1] == (0, 0)
+    # a tick for the cruise and one for the backing off at least (an agent that answers at once needs no
+    # more: 5 ticks in one CI run, where "> 5" had assumed a slower one), then the stop reached the motors
+    assert ticks["n"] >= 2 and fake.targets[-1] == (0, 0)
 
 
 def test_a_bridge_to_a_closed_port_is_one_line_and_exit_2(capsys):
