@@ -14,6 +14,12 @@ applies the newest action that has arrived (``overruns`` counts ticks the
 simulation could not keep up with, ``no_new_action`` ticks without a fresh
 action). Realtime runs are not reproducible to the byte.
 
+One agent per robot: the first liveliness token for a robot is accepted, any
+other (a duplicate, a replacement for a lost robot) refused. What a scenario
+reads of a controller (``agent.report()``) the proxy asks the agent for over
+``tb/S/robot/<id>/report``; a camera image travels as the Observation's raw
+attachment. ``docs/protocol.md`` is the contract.
+
 A robot whose agent's liveliness token disappears is stopped (wheels 0, for
 good), the run's status becomes ``agent_lost``, and the run goes on. Every
 malformed or unexpected message (undecodable, unknown robot, stale tick,
@@ -21,7 +27,7 @@ oversize) is dropped and counted; counts and events go to
 ``live_events.json`` beside the results, never into the tables (which stay
 comparable with in-process runs). Tracker frames go out on ``tb/S/tracker``
 and, with ``swistrack_port``, to SwisTrack clients over TCP (loopback);
-events (a lost agent) on ``tb/S/events``.
+events (accepted, refused and lost agents, the run's end) on ``tb/S/events``.
 """
 
 from __future__ import annotations
