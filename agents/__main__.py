@@ -7,6 +7,7 @@ import os
 import sys
 
 from agents import CONTROLLERS
+from agents.runtime import PASSWORD_VARIABLE
 
 
 def build_parser(prog: str = "python -m agents") -> argparse.ArgumentParser:
@@ -19,8 +20,8 @@ def build_parser(prog: str = "python -m agents") -> argparse.ArgumentParser:
     parser.add_argument("--connect", required=True, metavar="ENDPOINT", help="e.g. tcp/127.0.0.1:7447")
     parser.add_argument("--timeout-s", type=float, default=30.0, help="how long to wait for the emulator")
     parser.add_argument("--user", default=None, help="zenoh user (usrpwd authentication)")
-    parser.add_argument("--password", default=os.environ.get("TESTBED_ZENOH_PASSWORD"),
-                        help="zenoh password (default: $TESTBED_ZENOH_PASSWORD; a command line is visible to others)")
+    parser.add_argument("--password", default=os.environ.get(PASSWORD_VARIABLE),
+                        help=f"zenoh password (default: ${PASSWORD_VARIABLE}; a command line is visible to others)")
     parser.add_argument("--zenoh-config", default=None, metavar="FILE", help="a zenoh JSON5 config (e.g. TLS)")
     return parser
 

@@ -25,6 +25,7 @@ from agents.api import AgentInfo
 from agents.wire import (
     WireError,
     decode_info,
+    decode_message,
     decode_observation,
     encode_action,
     encode_join,
@@ -92,6 +93,11 @@ def agent_version() -> str:
         return "testbed (not installed)"
 
 
+PASSWORD_VARIABLE = "TESTBED_ZENOH_PASSWORD"
+"""Where an agent finds the session's password when ``--password`` is not given: the emulator puts it there
+for the agents it spawns (a command line is visible to every user of a host)."""
+
+
 class Refused(RuntimeError):
     """The emulator would not take this agent for its robot (another has it, or the robot was lost)."""
 
@@ -132,7 +138,7 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
 
         def on_event(sample: Any) -> None:
             try:
-                event = decode_info(bytes(sample.payload.to_bytes()))
+                event = decode_message(bytes(sample.payload.to_bytes()), "event")
             except WireError:
                 return
             if event.get("robot") != robot or event.get("instance") != instance:

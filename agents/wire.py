@@ -197,6 +197,12 @@ def decode_report(data: bytes) -> dict[str, Any]:
     return obj["report"]
 
 
+def decode_message(data: bytes, kind: str) -> dict[str, Any]:
+    """An event, a join or a clock message: a version 2 JSON object within the ordinary size limit (only the
+    info and reports have larger ones)."""
+    return _loads(data, kind)
+
+
 def encode_join(robot: int, instance: str, controller: str, version: str) -> bytes:
     """What an agent says on ``tb/S/join`` before declaring its token: who drives the robot."""
     return _dumps({"v": VERSION, "robot": robot, "instance": instance, "controller": controller, "version": version})
