@@ -46,12 +46,12 @@ from pathlib import Path
 from typing import Any
 
 from agents.api import STOP, Action, AgentInfo, Observation
-from agents.runtime import zenoh_config
+from agents.runtime import PASSWORD_VARIABLE, zenoh_config
 from agents.wire import (
     MAX_MESSAGE_BYTES,
     WireError,
     decode_action,
-    decode_info,
+    decode_message,
     decode_report,
     encode_info,
     encode_observation,
@@ -81,6 +81,9 @@ class RobotLink:
     present: bool = False
     lost: bool = False
     latest_tick: int = -1
+    """Realtime: the newest tick an action answered (older ones are stale)."""
+    observed_tick: int = -1
+    """The newest tick whose Observation went to the agent."""
     instance: str | None = None
     """The accepted agent's instance id (from its token ``tb/S/agent/<id>/<instance>``)."""
 
@@ -251,7 +254,7 @@ class LiveHub:
 
     def _on_join(self, sample: Any) -> None:
         try:
-            join = decode_info(bytes(sample.payload.to_bytes()))
+            join = decode_message(bytes(sample.payload.to_bytes()), "join")
             instance, robot = str(join["instance"]), int(join["robot"])
         except (WireError, KeyError, TypeError, ValueError):
             return self._drop("bad_join")
@@ -274,7 +277,7 @@ class LiveHub:
                 if instance == link.instance and link.present and not link.lost:
                     link.lost = True
                     self.event("agent_lost", robot=robot_id, instance=instance, t_s=self.now_s,
-                               tick=link.waiting_tick if link.waiting_tick is not None else link.latest_tick)
+                               tick=link.observed_tick)
                     self.wake()
             elif link.instance is None and not link.lost:
                 link.instance, link.present = instance, True
@@ -322,7 +325,7 @@ class LiveHub:
         if self.mode == "realtime":
             return self._realtime(robot_id, link, obs)
         with self.lock:
-            link.waiting_tick, link.action = obs.tick, None
+            link.waiting_tick, link.observed_tick, link.action = obs.tick, obs.tick, None
         # Re-sent until answered: a subscription may still be propagating; agents answer a repeated
         # tick with the action they already computed, so an agent never steps twice.
         message, image = encode_observation(robot_id, obs), image_attachment(obs)
@@ -357,6 +360,7 @@ class LiveHub:
         """Publish and return at once: the robot keeps its latest action, whichever tick it answered."""
         self.pace(obs.t_s, link.info.control_period_s if link.info else 0.064)
         self.tick_clock(obs.t_s)
+        link.observed_tick = obs.tick
         self.publishers[robot_id].put(encode_observation(robot_id, obs), attachment=image_attachment(obs))
         while (sample := self.actions.try_recv()) is not None:  # whatever arrived since the last tick
             self._take(sample)
@@ -421,10 +425,6 @@ class RemoteAgent:
     def report(self) -> dict[str, Any]:
         """The agent's end-of-run ``report()``, asked over zenoh (what the scenario's metrics read)."""
         return self.hub.report(self.robot_id)
-
-
-PASSWORD_VARIABLE = "TESTBED_ZENOH_PASSWORD"
-"""Where an agent finds the session's password when ``--password`` is not given (``agents.__main__``)."""
 
 
 def agent_command(link: RobotLink, robot_id: int, session_id: str, connect: str, user: str | None = None) -> list[str]:

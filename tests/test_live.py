@@ -144,6 +144,9 @@ def test_killing_an_agent_mid_run_stops_that_robot_and_the_run_goes_on(tmp_path)
         stop(agents)
     live = result["live"]
     assert live.summary_status == "agent_lost" and live.lost == [1]
+    lost = [e for e in json.loads((tmp_path / "live/live_events.json").read_text())["events"]
+            if e["event"] == "agent_lost"]
+    assert len(lost) == 1 and lost[0]["t_s"] >= 10.0 and lost[0]["tick"] >= 10.0 / 0.064 - 2  # when it went
     import pandas as pd
     runs = pd.read_csv(progress / "runs.csv")
     assert list(runs.status) == ["agent_lost"] and runs.sim_time_s.iloc[0] == 60.0
