@@ -362,14 +362,19 @@ class LiveHub:
         self.tick_clock(obs.t_s)
         link.observed_tick = obs.tick
         self.publishers[robot_id].put(encode_observation(robot_id, obs), attachment=image_attachment(obs))
-        while (sample := self.actions.try_recv()) is not None:  # whatever arrived since the last tick
-            self._take(sample)
+        self.drain()  # whatever arrived since the last tick
         with self.lock:
             if link.action is not None:
                 link.last, link.action = link.action, None
             else:
                 self.counters["no_new_action"] += 1
             return link.last
+
+    def drain(self) -> None:
+        """Take every message waiting in the action channel (realtime ticks; and at the end of a run, so
+        what arrived after the last exchange is counted too)."""
+        while (sample := self.actions.try_recv()) is not None:
+            self._take(sample)
 
     def publish_frame(self, frame: Any) -> None:
         """A tracker frame on ``tb/S/tracker`` (for viewers and loggers)."""
@@ -527,6 +532,7 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
             result.status = "agent_lost"
         save_run(out, run, result)
         assemble(out, [run], shown)
+        hub.drain()
         reason = result.extra.get("traceback", "").strip().splitlines()[-1:] if result.status == "error" else []
         with hub.lock:
             hub.event("run_end", status=result.status, t_s=hub.now_s, reason="".join(reason))
