@@ -172,7 +172,10 @@ def test_fuzzed_actions_are_dropped_and_counted_never_a_crash(tmp_path):
     z = zenoh.open(zenoh_config(connect=f"tcp/127.0.0.1:{port}"))
     clock = ClockWatch(session, port)
     try:
-        pubs = {r: z.declare_publisher(f"tb/{session}/robot/{r}/act") for r in (0, 1, 7)}
+        # BLOCK: on a loaded machine zenoh's default (drop what the link cannot take now) lost 10-25 % of the
+        # messages before they left this process, and the test counts what the emulator received
+        pubs = {r: z.declare_publisher(f"tb/{session}/robot/{r}/act", congestion_control=zenoh.CongestionControl.BLOCK)
+                for r in (0, 1, 7)}
         clock.wait_for(1.0)
         deadline = time.monotonic() + 30  # zenoh sends nothing until the emulator's subscription is known here
         while not all(p.matching_status.matching for p in pubs.values()) and time.monotonic() < deadline:
