@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import repeat
 
 from agents.api import Action, AgentInfo, Observation, TxFrame
 from agents.avoid import Escape, EscapeParams
@@ -51,12 +52,23 @@ class Slot:
     layer: int
 
 
+def filled_slots(others: list[tuple[float, float]], slots: list[Slot], fill_tolerance_m: float) -> list[bool]:
+    """Whether someone else stands on each slot: it changes only when a packet brings new positions, so the
+    agent keeps it between packets instead of testing every pair at every tick."""
+    if not others:
+        return [False] * len(slots)
+    n = len(others)
+    return [min(map(math.dist, others, repeat((s.x_m, s.y_m), n))) < fill_tolerance_m for s in slots]
+
+
 def allocate(me: tuple[float, float], others: list[tuple[float, float]], slots: list[Slot],
-             fill_tolerance_m: float) -> Slot | None:
-    """Layered nearest-neighbour allocation from one robot's point of view."""
+             fill_tolerance_m: float, filled: list[bool] | None = None) -> Slot | None:
+    """Layered nearest-neighbour allocation from one robot's point of view (``filled``: ``filled_slots`` of
+    ``others``, if known already)."""
     if not slots:
         return None
-    filled = [any(math.dist(o, (s.x_m, s.y_m)) < fill_tolerance_m for o in others) for s in slots]
+    if filled is None:
+        filled = filled_slots(others, slots, fill_tolerance_m)
     open_layers = [s.layer for s, f in zip(slots, filled, strict=True) if not f]
     if not open_layers:
         return None  # every position is taken by someone else
@@ -103,6 +115,7 @@ class LampAgent:
         self.last_turn_t = 0.0
         self.command = 0
         self.others: list[tuple[float, float]] = []
+        self._filled: tuple[list[Slot], list[bool]] | None = None
         self.last_sequence: int | None = None
         self.last_packet_t = 0.0
         self.to_relay: list[bytes] = []
@@ -150,6 +163,7 @@ class LampAgent:
     def _apply(self, packet: PositionPacket, t_s: float) -> None:
         self.command = packet.command
         self.others = [p for i, p in enumerate(packet.positions) if i != self.id and p is not None]
+        self._filled = None  # filled_slots is for the old others
         fix = packet.positions[self.id] if self.id < len(packet.positions) else None
         if fix is None:
             return
@@ -187,7 +201,9 @@ class LampAgent:
         if not slots or not self.localized:
             self.target = None
             return self._random_walk(obs)
-        self.target = allocate((self.x, self.y), self.others, slots, self.fill_tolerance_m)
+        if self._filled is None or self._filled[0] is not slots:
+            self._filled = (slots, filled_slots(self.others, slots, self.fill_tolerance_m))
+        self.target = allocate((self.x, self.y), self.others, slots, self.fill_tolerance_m, self._filled[1])
         if self.target is None:
             return (0.0, 0.0)
         dx, dy = self.target.x_m - self.x, self.target.y_m - self.y

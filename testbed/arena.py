@@ -70,6 +70,17 @@ class Arena:
         inner = (x >= 0) & (x <= length) & (y >= 0) & (y <= width)
         return np.where(outer & ~inner, 0.0, 1.0)
 
+    def reflectance_at(self, x: float, y: float) -> float:
+        """``floor_reflectance`` of one point, in plain floats: a robot's floor sensors read three points
+        per tick, where numpy's call overhead costs more than the arithmetic."""
+        if not self.lines:
+            return 1.0
+        w = self.line_width_m
+        length, width = self.area_m
+        outer = -w < x < length + w and -w < y < width + w
+        inner = 0 <= x <= length and 0 <= y <= width
+        return 0.0 if outer and not inner else 1.0
+
     def outside_area_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """How far a point lies outside the marked area (0 inside)."""
         x, y = np.asarray(x, float), np.asarray(y, float)

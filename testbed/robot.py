@@ -59,7 +59,7 @@ class Robot:
         return Observation(
             t_s=t_s, tick=tick,
             proximity=tuple(float(v) for v in self.proximity.readings(distances)),
-            floor=tuple(float(v) for v in self.floor.readings(self.arena, x, y, heading)),
+            floor=tuple(self.floor.readings(self.arena, x, y, heading)),
             wheel_steps=self.encoders.counts(self.drive.wheel_angle_rad),
             rx=rx,
         )

@@ -37,14 +37,28 @@ class ProximitySensors:
         self.offsets = platform.proximity_positions_m
         self.angles = platform.spec.proximity_angles_rad
 
-    def distances_m(self, space: pymunk.Space, body: pymunk.Body, query: pymunk.ShapeFilter) -> np.ndarray:
-        """Distance to the first surface along each sensor's ray (inf beyond range)."""
+    def distances_m(self, space: pymunk.Space, body: pymunk.Body, query: pymunk.ShapeFilter,
+                    bounding_box_first: bool = True) -> np.ndarray:
+        """Distance to the first surface along each sensor's ray (inf beyond range).
+
+        ``bounding_box_first``: one query for the shapes whose bounding box meets the box around all
+        rays, and the rays cast only if there is one. A ray can hit only a shape whose box it meets
+        (Chipmunk's own segment query tests the same boxes first), so the answer is the same as casting
+        every ray (tested); most sweeps of a robot in the open cost one query instead of eight."""
         x, y, heading = body.position.x, body.position.y, body.angle
         c, s = math.cos(heading), math.sin(heading)
-        out = np.full(len(self.offsets), np.inf)
-        for i, ((ox, oy), a) in enumerate(zip(self.offsets, self.angles, strict=True)):
+        rays = []
+        for (ox, oy), a in zip(self.offsets, self.angles, strict=True):
             start = (x + c * ox - s * oy, y + s * ox + c * oy)
-            end = (start[0] + self.range_m * math.cos(heading + a), start[1] + self.range_m * math.sin(heading + a))
+            rays.append((start, (start[0] + self.range_m * math.cos(heading + a),
+                                 start[1] + self.range_m * math.sin(heading + a))))
+        out = np.full(len(rays), np.inf)
+        if bounding_box_first:
+            xs = [p[0] for ray in rays for p in ray]
+            ys = [p[1] for ray in rays for p in ray]
+            if not space.bb_query(pymunk.BB(min(xs), min(ys), max(xs), max(ys)), query):
+                return out
+        for i, (start, end) in enumerate(rays):
             hit = space.segment_query_first(start, end, 0.0, query)
             if hit is not None:
                 out[i] = hit.alpha * self.range_m
@@ -61,36 +75,41 @@ class ProximitySensors:
 class FloorSensors:
     def __init__(self, platform: Platform, rng: np.random.Generator, noise: bool = True) -> None:
         self.platform, self.rng, self.noise = platform, rng, noise
-        self.offsets = np.asarray(platform.floor_positions_m, float).reshape(-1, 2)
+        self.offsets = [(float(ox), float(oy)) for ox, oy in platform.floor_positions_m]
 
-    def readings(self, arena: Arena, x: float, y: float, heading: float) -> np.ndarray:
-        if len(self.offsets) == 0:
-            return np.zeros(0)
+    def readings(self, arena: Arena, x: float, y: float, heading: float) -> list[float]:
+        """In plain floats, one point at a time (the same IEEE operations as the population's arrays)."""
+        if not self.offsets:
+            return []
         c, s = math.cos(heading), math.sin(heading)
-        px = x + c * self.offsets[:, 0] - s * self.offsets[:, 1]
-        py = y + s * self.offsets[:, 0] + c * self.offsets[:, 1]
         p = self.platform
-        value = p.floor_black + (p.floor_white - p.floor_black) * arena.floor_reflectance(px, py)
+        span = p.floor_white - p.floor_black
+        values = [p.floor_black + span * arena.reflectance_at(x + c * ox - s * oy, y + s * ox + c * oy)
+                  for ox, oy in self.offsets]
         if self.noise:
-            value = value * (1.0 + p.floor_relative_noise * self.rng.standard_normal(len(value)))
-        return value
+            draws = self.rng.standard_normal(len(values)).tolist()
+            values = [v * (1.0 + p.floor_relative_noise * d) for v, d in zip(values, draws, strict=True)]
+        return values
 
 
 class WheelEncoders:
     def __init__(self, platform: Platform, rng: np.random.Generator, noise: bool = True) -> None:
         self.platform, self.rng, self.noise = platform, rng, noise
         self.steps_per_rad = platform.spec.steps_per_revolution / math.tau
-        self.last_true = np.zeros(2)
-        self.slip = np.zeros(2)
+        self.last_true = (0.0, 0.0)
+        self.slip = (0.0, 0.0)
 
-    def counts(self, wheel_angle_rad: list[float]) -> tuple[int, int]:
-        true = np.asarray(wheel_angle_rad) * self.steps_per_rad
+    def counts(self, wheel_angle_rad: list[float] | np.ndarray) -> tuple[int, int]:
+        """Steps counted by each wheel, in plain floats (two wheels: numpy's call overhead is the cost)."""
+        left, right = (float(a) * self.steps_per_rad for a in wheel_angle_rad)
         if self.noise:
-            moved = np.abs(true - self.last_true)
-            self.slip += np.sqrt(self.platform.encoder_noise_steps2_per_step * moved) * self.rng.standard_normal(2)
-        self.last_true = true
-        left, right = np.floor(true + self.slip)
-        return int(left), int(right)
+            k = self.platform.encoder_noise_steps2_per_step
+            (last_left, last_right), (slip_left, slip_right) = self.last_true, self.slip
+            draw_left, draw_right = self.rng.standard_normal(2).tolist()
+            self.slip = (slip_left + math.sqrt(k * abs(left - last_left)) * draw_left,
+                         slip_right + math.sqrt(k * abs(right - last_right)) * draw_right)
+        self.last_true = (left, right)
+        return math.floor(left + self.slip[0]), math.floor(right + self.slip[1])
 
 
 class RangeBearingSensor:

@@ -80,3 +80,32 @@ def test_sensor_streams_are_independent():
         robot.floor.noise = noise
         return [robot.observe(0.0, k).proximity for k in range(5)]
     assert prox(True) == prox(False)
+
+
+def test_the_bounding_box_query_first_gives_what_casting_every_ray_gives():
+    """Crowded robots, walls and an obstacle: the sweep that asks for nearby shapes first and the sweep
+    that casts all eight rays agree exactly, and both kinds of sweep occur (some robots see nothing)."""
+    arena = Arena(area_m=(1.2, 1.2), walls=(((0.3, 0.0), (0.3, 0.25)),),
+                  obstacles=(((0.45, 0.45), (0.5, 0.45), (0.5, 0.5)),))
+    world = World(arena, seed=4)
+    rng = np.random.default_rng(4)
+    robots = [world.add_robot(EPUCK, (float(x), float(y), float(h)))
+              for x, y, h in zip(rng.uniform(0.04, 1.16, 60), rng.uniform(0.04, 1.16, 60),
+                                 rng.uniform(-math.pi, math.pi, 60), strict=True)]
+    world.run(0.05)  # let pymunk push the overlapping ones apart and update its bounding boxes
+    seen = []
+    for robot in robots:
+        args = (world.space, robot.body, robot.query_filter)
+        fast, every = robot.proximity.distances_m(*args), robot.proximity.distances_m(*args, bounding_box_first=False)
+        assert np.array_equal(fast, every)
+        seen.append(np.isfinite(every).any())
+    assert any(seen) and not all(seen)
+
+
+def test_one_point_reflectance_is_the_arrays_reflectance():
+    arena = Arena(area_m=(1.5, 0.9), lines=True)
+    xs, ys = np.meshgrid(np.linspace(-0.1, 1.6, 347), np.linspace(-0.1, 1.0, 223))
+    expected = arena.floor_reflectance(xs, ys)
+    assert 0 < expected.sum() < expected.size  # both the line and the table
+    assert [arena.reflectance_at(x, y) for x, y in zip(xs.ravel().tolist(), ys.ravel().tolist(), strict=True)] \
+        == expected.ravel().tolist()
