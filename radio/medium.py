@@ -47,6 +47,7 @@ import simpy
 from radio import phy
 from radio.config import RadioConfig
 from radio.links import Shadowing
+from radio.neighbours import CellGrid
 
 INTERFERENCE_FLOOR_FACTOR = 10 ** (1 / 10) - 1  # interference that lifts the floor by 1 dB
 PREAMBLE_S = phy.PREAMBLE_BYTES * phy.BYTE_S
@@ -103,6 +104,9 @@ LINK_ROWS_MAX = 2048
 beyond it each transmission draws its links again (the same values; at 10,000 nodes the table would take
 800 MB)."""
 
+GRID_MIN_NODES = 1000
+"""From this many nodes a transmission's receivers come from a cell grid (bench/scale.py measures both)."""
+
 ROW_FIELDS = {"transmitting": bool, "locked_tx": np.int64, "power_mw": float, "last_s": float, "start_s": float,
               "psdu": np.int64, "log_success": float, "interfered": bool, "min_sinr": float}
 """Each node's reception state, a row per node: the frame it is locked onto (-1: none), that frame's power
@@ -141,6 +145,12 @@ class Medium:
         self.rows = {name: np.zeros(0, kind) for name, kind in ROW_FIELDS.items()}
         self._link_rows: dict[int, np.ndarray] = {}
         self._rx_gains: tuple[np.ndarray, float, bool] = (np.zeros(0), 0.0, False)
+        self._positions: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros((0, 3)))
+        self._grid: tuple[np.ndarray, CellGrid] | None = None
+        self._max_range: tuple[int, float] = (0, 0.0)  # (nodes, the largest cutoff range among them)
+        self.grid_min_nodes: int | None = GRID_MIN_NODES
+        """From this many nodes, the receivers in range come from a cell grid (``radio.neighbours``) instead
+        of a scan of every node (None: always the scan); the same rows either way."""
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
                  in_table: bool = False, tx_gain_db: float = 0.0, rx_gain_db: float = 0.0) -> None:
@@ -202,16 +212,37 @@ class Medium:
         return c.reference_distance_m * 10 ** (excess_db / (10 * c.path_loss_exponent))
 
     def positions(self) -> np.ndarray:
-        """(nodes, 3) positions by row: from the position table for the nodes in it, else each node's own."""
+        """(nodes, 3) positions by row: from the position table for the nodes in it, else each node's own.
+
+        When every node is in the table and the table hands back the very array of the last call (the
+        world's changes only with a physics step), the last answer is still true and is returned again."""
         ids, in_table = self._node_arrays()
+        table = self._position_table() if self._position_table is not None and in_table.any() else None
+        every = table is not None and bool(in_table.all())
+        if every and self._positions[0] is table and len(self._positions[1]) == len(ids):
+            return self._positions[1]
         where = np.empty((len(ids), 3))
-        if self._position_table is not None and in_table.any():
-            where[in_table] = self._position_table()[ids[in_table]]
+        if table is not None:
+            where[in_table] = table[ids[in_table]]
         else:
             in_table = np.zeros(len(ids), bool)
         for k in np.flatnonzero(~in_table).tolist():
             where[k] = self.nodes[self._order[k]].position()
+        if every:  # the table array is held, so no later array can take its identity
+            self._positions = (table, where)
+            self._grid = None
         return where
+
+    def _grid_for(self, where: np.ndarray) -> CellGrid:
+        """The cell grid of ``where`` (built once per positions array), cells as wide as the largest cutoff
+        range of any node."""
+        if self._grid is None or self._grid[0] is not where:
+            nodes, cell_m = self._max_range
+            if nodes != len(self._order):
+                cell_m = max(self.cutoff_range_m(i) for i in self._order)
+                self._max_range = (len(self._order), cell_m)
+            self._grid = (where, CellGrid(where[:, :2], cell_m))
+        return self._grid[1]
 
     def in_range(self, source: int) -> tuple[list[int], np.ndarray]:
         """The other nodes within ``cutoff_range_m`` of ``source``, in the order they were added, and
@@ -225,9 +256,14 @@ class Medium:
             return np.zeros(0, np.int64), np.zeros(0)
         where = self.positions()
         sx, sy, sz = where[self.row_of[source]]
-        d = distances_m(where, sx, sy, sz)
-        keep = (d <= self.cutoff_range_m(source)) & (ids != source)
-        return np.flatnonzero(keep), d[keep]
+        if self.grid_min_nodes is None or len(ids) < self.grid_min_nodes or where is not self._positions[1]:
+            d = distances_m(where, sx, sy, sz)
+            keep = (d <= self.cutoff_range_m(source)) & (ids != source)
+            return np.flatnonzero(keep), d[keep]
+        rows = self._grid_for(where).candidates(sx, sy)  # a superset, in row order: the scan's test on it
+        d = distances_m(where[rows], sx, sy, sz)
+        keep = (d <= self.cutoff_range_m(source)) & (ids[rows] != source)
+        return rows[keep], d[keep]
 
     def received_power_dbm(self, source: int, receivers: list[int] | np.ndarray, d_m: np.ndarray | None = None,
                            rows: np.ndarray | None = None) -> np.ndarray:

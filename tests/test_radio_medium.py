@@ -13,14 +13,22 @@ from testbed.rng import Streams
 
 
 def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: bool, seed: int = 3,
-            unicast: bool = False, duration_s: float = 1.0, disabled: tuple[int, ...] = ()):
-    """``n`` nodes on a square, each sending 20-byte frames at random times, some to a neighbour."""
+            unicast: bool = False, duration_s: float = 1.0, disabled: tuple[int, ...] = (),
+            grid_min_nodes: int | None = None):
+    """``n`` nodes on a square, each sending 20-byte frames at random times, some to a neighbour.
+
+    ``grid_min_nodes``: the positions come from a position table (as the world gives them) and, from this
+    many nodes, the array medium finds receivers with its cell grid."""
     env = simpy.Environment()
     net = RadioNetwork(env, config, Streams(seed).get, record=record, medium=medium)
     rng = np.random.default_rng(seed)
     positions = np.column_stack([rng.uniform(0, area_m, (n, 2)), np.full(n, 0.05)])
     for i, p in enumerate(positions):
-        net.add_node(i, tuple(p))
+        net.add_node(i, tuple(p), in_table=grid_min_nodes is not None)
+    if grid_min_nodes is not None:
+        net.use_position_table(lambda: positions)
+        if medium == "array":
+            net.medium.grid_min_nodes = grid_min_nodes
     received = []
     for i in disabled:
         env.process(_switch_off(env, net, i, duration_s / 2))
@@ -65,6 +73,24 @@ def test_array_medium_gives_the_reference_fates(case):
     messages, _, received, _ = reference
     kinds = {m[8] for m in messages}
     assert len(received) > 20 and "received" in kinds and kinds & {"noise", "collision"}
+
+
+@pytest.mark.parametrize("case", ["spread_low_power_fading_boards", "capture", "table_storm"])
+def test_the_cell_grid_finds_the_receivers_the_scan_finds(case):
+    config, n, area, extra = CASES[case]
+    reference = traffic("reference", config, n, area, record=True, grid_min_nodes=1, **extra)
+    array = traffic("array", config, n, area, record=True, grid_min_nodes=1, **extra)
+    assert array == reference
+
+
+def test_the_cell_grid_on_a_field_where_each_frame_reaches_a_few():
+    """600 nodes at -25 dBm on 120 x 120 m: the cutoff range (19 m) is a small part of the field."""
+    config = RadioConfig(tx_power_dbm=-25.0)
+    reference = traffic("reference", config, 600, 120.0, record=True, duration_s=0.2, grid_min_nodes=1)
+    array = traffic("array", config, 600, 120.0, record=True, duration_s=0.2, grid_min_nodes=1)
+    assert array == reference
+    heard = [m for m in reference[0] if m[8] == "received"]
+    assert 1000 < len(heard) < 600 * 2.4 * 200  # each of 1,440 frames reached some, never most, of 600
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
