@@ -47,7 +47,7 @@ import simpy
 from radio import phy
 from radio.config import RadioConfig
 from radio.links import Shadowing
-from radio.neighbours import CellGrid
+from radio.neighbours import AirNear, CellGrid
 
 INTERFERENCE_FLOOR_FACTOR = 10 ** (1 / 10) - 1  # interference that lifts the floor by 1 dB
 PREAMBLE_S = phy.PREAMBLE_BYTES * phy.BYTE_S
@@ -87,6 +87,9 @@ class Transmission:
     """Received power at each of ``rows``."""
     dense_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Received power at every row (0 where not heard), for the signal sums."""
+    near: tuple[np.ndarray, float, float] | None = None
+    """Where its sender stood, its cutoff range and the travel then (``radio.neighbours.AirNear``): the
+    receivers' signal sums visit only the transmissions that can reach them. None: visit all."""
 
 
 @dataclass
@@ -106,6 +109,13 @@ beyond it each transmission draws its links again (the same values; at 10,000 no
 
 GRID_MIN_NODES = 1000
 """From this many nodes a transmission's receivers come from a cell grid (bench/scale.py measures both)."""
+
+LINK_MARGIN_M = 2.0
+"""Beyond LINK_ROWS_MAX nodes, a sender keeps its links this far beyond its cutoff range (on a field the
+neighbours change a little between two beacons, and more slowly than that by this margin)."""
+
+AIR_NEAR_MIN = 16
+"""From this many transmissions on the air, a signal sum first picks those whose sender is close enough."""
 
 ROW_FIELDS = {"transmitting": bool, "locked_tx": np.int64, "power_mw": float, "last_s": float, "start_s": float,
               "psdu": np.int64, "log_success": float, "interfered": bool, "min_sinr": float}
@@ -144,11 +154,15 @@ class Medium:
         self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool))
         self.rows = {name: np.zeros(0, kind) for name, kind in ROW_FIELDS.items()}
         self._link_rows: dict[int, np.ndarray] = {}
+        self._near_links: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rx_gains: tuple[np.ndarray, float, bool] = (np.zeros(0), 0.0, False)
         self._positions: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros((0, 3)))
         self._grid: tuple[np.ndarray, CellGrid] | None = None
         self._max_range: tuple[int, float] = (0, 0.0)  # (nodes, the largest cutoff range among them)
         self.grid_min_nodes: int | None = GRID_MIN_NODES
+        self._air = AirNear()
+        self._travel_m = 0.0
+        self._tracked = True  # every position so far came from the table (so _travel_m bounds every move)
         """From this many nodes, the receivers in range come from a cell grid (``radio.neighbours``) instead
         of a scan of every node (None: always the scan); the same rows either way."""
 
@@ -229,17 +243,23 @@ class Medium:
         for k in np.flatnonzero(~in_table).tolist():
             where[k] = self.nodes[self._order[k]].position()
         if every:  # the table array is held, so no later array can take its identity
+            last = self._positions[1]
+            common = min(len(last), len(where))
+            if common:
+                self._travel_m += float(np.sqrt(((where[:common] - last[:common]) ** 2).sum(axis=1)).max())
             self._positions = (table, where)
             self._grid = None
+        else:
+            self._tracked = False
         return where
 
     def _grid_for(self, where: np.ndarray) -> CellGrid:
         """The cell grid of ``where`` (built once per positions array), cells as wide as the largest cutoff
-        range of any node."""
+        range of any node plus ``LINK_MARGIN_M``."""
         if self._grid is None or self._grid[0] is not where:
             nodes, cell_m = self._max_range
             if nodes != len(self._order):
-                cell_m = max(self.cutoff_range_m(i) for i in self._order)
+                cell_m = max(self.cutoff_range_m(i) for i in self._order) + LINK_MARGIN_M
                 self._max_range = (len(self._order), cell_m)
             self._grid = (where, CellGrid(where[:, :2], cell_m))
         return self._grid[1]
@@ -288,8 +308,12 @@ class Medium:
         return power
 
     def _links_db(self, source: int, receivers: list[int] | np.ndarray, rows: np.ndarray | None) -> np.ndarray:
-        if len(self._order) > LINK_ROWS_MAX or not self.shadowing.sigma_db:
+        if not self.shadowing.sigma_db:
             return self.shadowing.links_db(source, receivers)
+        if len(self._order) > LINK_ROWS_MAX:
+            if rows is None or self._grid is None:
+                return self.shadowing.links_db(source, receivers)
+            return self._links_near_db(source, rows)
         kept = self._link_rows.get(source)
         if kept is None or len(kept) != len(self._order):
             kept = self._link_rows[source] = self.shadowing.links_db(source, self._order)
@@ -297,13 +321,38 @@ class Medium:
             rows = np.array([self.row_of[int(r)] for r in receivers], np.int64)
         return kept[rows]
 
+    def _links_near_db(self, source: int, rows: np.ndarray) -> np.ndarray:
+        """``_links_db`` on the grid: each sender keeps its links to every node within its cutoff range plus
+        ``LINK_MARGIN_M`` of where it last drew them, and draws again only when asked for a node outside
+        them (links are static: the same values, drawn less often)."""
+        kept = self._near_links.get(source)
+        if kept is not None and len(kept[0]):
+            at = np.minimum(np.searchsorted(kept[0], rows), len(kept[0]) - 1)
+            if np.array_equal(kept[0][at], rows):
+                return kept[1][at]
+        where = self.positions()
+        sx, sy, sz = where[self.row_of[source]]
+        near = self._grid_for(where).candidates(sx, sy)
+        near = near[distances_m(where[near], sx, sy, sz) <= self.cutoff_range_m(source) + LINK_MARGIN_M]
+        values = self.shadowing.links_db(source, self.node_ids()[near])
+        self._near_links[source] = (near, values)
+        return values[np.searchsorted(near, rows)]
+
     # --- sensing -------------------------------------------------------------------
-    def _signal_mw(self, rows: np.ndarray, exclude_locked: bool = False) -> np.ndarray:
+    def _on_air(self, near: tuple[np.ndarray, float, float] | None) -> list[Transmission]:
+        """The transmissions on the air that may reach nodes ``near`` (see ``Transmission.near``), in start
+        order: all of them, unless positions are tracked and enough are on the air to make the test pay."""
+        if near is None or not self._tracked or len(self.active) < AIR_NEAR_MIN:
+            return list(self.active.values())
+        return self._air.near(*near)
+
+    def _signal_mw(self, rows: np.ndarray, exclude_locked: bool = False,
+                   near: tuple[np.ndarray, float, float] | None = None) -> np.ndarray:
         """Sum of the signals each row hears, in the order the transmissions started (optionally not
-        counting the one it is locked onto)."""
+        counting the one it is locked onto); ``near``: the rows lie within that reach (``_on_air``)."""
         total = np.zeros(len(rows))
         locked = self.rows["locked_tx"][rows] if exclude_locked else None
-        for tx in self.active.values():
+        for tx in self._on_air(near):
             heard = tx.dense_mw[rows]
             total += np.where(locked == tx.tx_id, 0.0, heard) if exclude_locked else heard
         return total
@@ -312,7 +361,10 @@ class Medium:
         """Energy in the channel at a node: noise plus every signal it hears."""
         row = self.row_of[node_id]
         signals = 0
-        for tx in self.active.values():
+        near = None
+        if self._tracked and len(self.active) >= AIR_NEAR_MIN:
+            near = (self.positions()[row], 0.0, self._travel_m)
+        for tx in self._on_air(near):
             if tx.dense_mw[row]:
                 signals += float(tx.dense_mw[row])
         return float(phy.mw_to_db(self.noise_mw + signals))
@@ -341,17 +393,21 @@ class Medium:
             tx.rows = rows[heard]
             tx.power_mw = power[heard]
             if len(tx.rows):
+                if self._tracked:
+                    tx.near = (self.positions()[sender], self.cutoff_range_m(frame.source), self._travel_m)
                 self._signals_start(tx)
                 tx.dense_mw[tx.rows] = tx.power_mw
         self.active[tx.tx_id] = tx
+        if tx.near is not None:
+            self._air.add(tx.tx_id, tx, *tx.near)
         yield self.env.timeout(tx.end_s - now)
         self._end(tx)
 
     def _signals_start(self, tx: Transmission) -> None:
         """``tx`` reaches its receivers: each one is busy, locks onto it, or loses it at once."""
         r, rows, p = self.rows, tx.rows, tx.power_mw
-        self._close_segments(rows)
-        interference = self._signal_mw(rows)
+        self._close_segments(rows, tx.near)
+        interference = self._signal_mw(rows, near=tx.near)
         floor = INTERFERENCE_FLOOR_FACTOR * self.noise_mw
         sinr_db = 10 * np.log10(p / (self.noise_mw + interference))
         transmitting = r["transmitting"][rows]
@@ -386,7 +442,7 @@ class Medium:
         r["psdu"][new], r["log_success"][new] = tx.frame.psdu, 0.0
         r["interfered"][new], r["min_sinr"][new] = interference[lock] > floor, math.inf
 
-    def _close_segments(self, rows: np.ndarray) -> None:
+    def _close_segments(self, rows: np.ndarray, near: tuple[np.ndarray, float, float] | None) -> None:
         """Account for each locked row's bits since the last change of its interference."""
         r, now = self.rows, self.env.now
         rows = rows[r["locked_tx"][rows] >= 0]
@@ -396,7 +452,7 @@ class Medium:
         due = now > start
         if due.any():
             seg = rows[due]
-            interference = self._signal_mw(seg, exclude_locked=True)
+            interference = self._signal_mw(seg, exclude_locked=True, near=near)
             r["interfered"][seg] |= interference > INTERFERENCE_FLOOR_FACTOR * self.noise_mw
             sinr = r["power_mw"][seg] / (self.noise_mw + interference)
             r["min_sinr"][seg] = np.minimum(r["min_sinr"][seg], sinr)
@@ -418,8 +474,9 @@ class Medium:
 
     def _end(self, tx: Transmission) -> None:
         r, rows = self.rows, tx.rows
-        self._close_segments(rows)  # with tx still among the signals, as the reference closes them
+        self._close_segments(rows, tx.near)  # with tx still among the signals, as the reference closes them
         del self.active[tx.tx_id]
+        self._air.remove(tx.tx_id)
         r["transmitting"][self.row_of[tx.frame.source]] = False
         mine = rows[r["locked_tx"][rows] == tx.tx_id]
         if not len(mine):

@@ -42,3 +42,58 @@ class CellGrid:
         rows = np.concatenate([self.order[a:b] for a, b in zip(start.tolist(), end.tolist(), strict=True)])
         rows.sort()
         return rows
+
+
+class AirNear:
+    """The transmissions on the air and where each began, so that a receiver's signal sum visits only
+    those that can reach it.
+
+    A transmission reaches only nodes within its cutoff range of its sender, at its start; the nodes
+    asked about lie within ``reach_m`` of a point. Both sets of positions are snapshots the medium saw,
+    and ``travel_m`` bounds how far any node has moved across the snapshots (the sum of each change's
+    largest move). So a transmission whose sender lies farther than the two ranges plus the travel
+    between the two snapshots contributes exactly 0 to every node asked about: skipping it leaves every
+    sum, taken in start order, the same to the bit."""
+
+    SLACK_M = 1e-6
+    """Rounding of the distances compared (a few ulps of a few hundred metres), with a wide margin."""
+
+    def __init__(self) -> None:
+        self.xyz = np.zeros((0, 3))
+        self.reach_m = np.zeros(0)
+        self.travel_m = np.zeros(0)
+        self.started = np.zeros(0, np.int64)  # start order; -1: a free slot
+        self.txs: list[object] = []
+        self._free: list[int] = []
+        self._slot: dict[int, int] = {}
+        self._count = 0
+
+    def add(self, tx_id: int, tx: object, xyz: np.ndarray, reach_m: float, travel_m: float) -> None:
+        if not self._free:  # grow by doubling
+            old = len(self.started)
+            grow = max(8, old)
+            self.xyz = np.concatenate([self.xyz, np.zeros((grow, 3))])
+            self.reach_m, self.travel_m = (np.concatenate([a, np.zeros(grow)]) for a in (self.reach_m, self.travel_m))
+            self.started = np.concatenate([self.started, np.full(grow, -1, np.int64)])
+            self.txs.extend([None] * grow)
+            self._free = list(range(old + grow - 1, old - 1, -1))
+        slot = self._free.pop()
+        self._slot[tx_id] = slot
+        self.xyz[slot], self.reach_m[slot], self.travel_m[slot] = xyz, reach_m, travel_m
+        self.started[slot], self.txs[slot] = self._count, tx
+        self._count += 1
+
+    def remove(self, tx_id: int) -> None:
+        slot = self._slot.pop(tx_id, None)
+        if slot is not None:
+            self.started[slot], self.txs[slot] = -1, None
+            self._free.append(slot)
+
+    def near(self, xyz: np.ndarray, reach_m: float, travel_m: float) -> list:
+        """The transmissions that may reach a node within ``reach_m`` of ``xyz`` (at travel ``travel_m``),
+        in start order."""
+        d = np.sqrt(((self.xyz - xyz) ** 2).sum(axis=1))
+        may = (self.started >= 0) & (d <= self.reach_m + reach_m + np.abs(travel_m - self.travel_m) + self.SLACK_M)
+        slots = np.flatnonzero(may)
+        slots = slots[np.argsort(self.started[slots])]
+        return [self.txs[s] for s in slots.tolist()]

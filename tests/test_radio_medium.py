@@ -75,16 +75,24 @@ def test_array_medium_gives_the_reference_fates(case):
     assert len(received) > 20 and "received" in kinds and kinds & {"noise", "collision"}
 
 
-@pytest.mark.parametrize("case", ["spread_low_power_fading_boards", "capture", "table_storm"])
-def test_the_cell_grid_finds_the_receivers_the_scan_finds(case):
+@pytest.mark.parametrize("case", ["spread_low_power_fading_boards", "capture", "table_storm", "unicast_acks"])
+def test_the_cell_grid_finds_the_receivers_the_scan_finds(case, monkeypatch):
+    """With the grid, signal sums that visit only the transmissions near (from 1 on the air), and links kept
+    per sender around it (from 1 node)."""
+    monkeypatch.setattr("radio.medium.AIR_NEAR_MIN", 1)
+    monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)
     config, n, area, extra = CASES[case]
     reference = traffic("reference", config, n, area, record=True, grid_min_nodes=1, **extra)
     array = traffic("array", config, n, area, record=True, grid_min_nodes=1, **extra)
     assert array == reference
 
 
-def test_the_cell_grid_on_a_field_where_each_frame_reaches_a_few():
-    """600 nodes at -25 dBm on 120 x 120 m: the cutoff range (19 m) is a small part of the field."""
+@pytest.mark.parametrize("air_near_min", [1, 10**9])
+def test_the_cell_grid_on_a_field_where_each_frame_reaches_a_few(air_near_min, monkeypatch):
+    """600 nodes at -25 dBm on 120 x 120 m: the cutoff range (19 m) is a small part of the field; the
+    signal sums visit the transmissions near, or all of them."""
+    monkeypatch.setattr("radio.medium.AIR_NEAR_MIN", air_near_min)
+    monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)
     config = RadioConfig(tx_power_dbm=-25.0)
     reference = traffic("reference", config, 600, 120.0, record=True, duration_s=0.2, grid_min_nodes=1)
     array = traffic("array", config, 600, 120.0, record=True, duration_s=0.2, grid_min_nodes=1)
