@@ -155,6 +155,48 @@ class Agent(Protocol):
 
 
 @dataclass(frozen=True)
+class RxBatch:
+    """The frames a population received since its last tick, as arrays: an entry per frame and receiver,
+    in the order they arrived. On a field of 10,000 robots that is half a million a second, too many to
+    hand over as one ``RxFrame`` each."""
+
+    robots: int
+    """Rows of the population (``robot`` is one of them)."""
+    robot: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """The receiving robot's row."""
+    source: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    rssi_dbm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    payload: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """Index into ``payloads`` (a broadcast reaches many robots with one payload)."""
+    payloads: tuple[bytes, ...] = ()
+
+    @classmethod
+    def of_frames(cls, frames: tuple[tuple[RxFrame, ...], ...]) -> RxBatch:
+        """From each row's ``RxFrame``s (rows one after another: the order across rows is not kept)."""
+        flat = [(row, f) for row, fs in enumerate(frames) for f in fs]
+        return cls(len(frames), np.array([r for r, _ in flat], np.int64),
+                   np.array([f.source for _, f in flat], np.int64), np.array([f.rssi_dbm for _, f in flat], float),
+                   np.array([f.t_s for _, f in flat], float), np.arange(len(flat)),
+                   tuple(f.payload for _, f in flat))
+
+    def __len__(self) -> int:
+        return len(self.robot)
+
+    def counts(self) -> np.ndarray:
+        """Frames received by each row."""
+        return np.bincount(self.robot, minlength=self.robots)
+
+    def per_robot(self) -> tuple[tuple[RxFrame, ...], ...]:
+        """Each row's frames as ``RxFrame``s, in the order they arrived (for controllers written per frame)."""
+        out: list[list[RxFrame]] = [[] for _ in range(self.robots)]
+        for row, source, rssi, t, k in zip(self.robot.tolist(), self.source.tolist(), self.rssi_dbm.tolist(),
+                                           self.t_s.tolist(), self.payload.tolist(), strict=True):
+            out[row].append(RxFrame(self.payloads[k], source, rssi, t))
+        return tuple(tuple(frames) for frames in out)
+
+
+@dataclass(frozen=True)
 class PopulationObservation:
     t_s: float
     tick: int
@@ -164,8 +206,8 @@ class PopulationObservation:
     """(robots, floor sensors)."""
     wheel_steps: np.ndarray
     """(robots, 2) cumulative encoder counts, int64."""
-    rx: tuple[tuple[RxFrame, ...], ...] = ()
-    """Frames received since the last tick, one tuple per robot."""
+    rx: RxBatch | None = None
+    """Frames received since the last tick (None: none)."""
 
 
 @dataclass(frozen=True)

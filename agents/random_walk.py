@@ -30,6 +30,7 @@ from agents.api import (
     PopulationAction,
     PopulationInfo,
     PopulationObservation,
+    RxBatch,
     TxFrame,
 )
 
@@ -90,9 +91,8 @@ class RandomWalkPopulation:
         wheels = np.where(sign[:, None] == 0, self.cruise, np.stack([-sign, sign], axis=1) * self.cruise)
         self.turn_left_s = np.where(np.abs(self.turn_left_s) <= dt + 1e-12, 0.0,
                                     self.turn_left_s - sign * dt)
-        for row, frames in enumerate(obs.rx):
-            if frames:
-                self.heard_total[row] += len(frames)
+        if obs.rx is not None:
+            self.heard_total += obs.rx.counts()
         tx: tuple = ()
         if self.beacon_every:
             # robot i beacons at ticks = i (mod the beacon period): spread out, not all at once
@@ -118,6 +118,6 @@ class RandomWalkAgent:
     def step(self, obs: Observation) -> Action:
         action = self.population.step(PopulationObservation(
             obs.t_s, obs.tick, np.asarray([obs.proximity]), np.asarray([obs.floor]),
-            np.asarray([obs.wheel_steps]), (obs.rx,)))
+            np.asarray([obs.wheel_steps]), RxBatch.of_frames((obs.rx,))))
         left, right = action.wheels[0]
         return Action(wheels=(float(left), float(right)), tx=tuple(frame for _, frame in action.tx))

@@ -29,8 +29,18 @@ With the radio on, every beacon reaches every robot on these tables (the
 -110 dBm cutoff lies about 130 m away at 0 dBm), so radio work grows as N^2;
 at N >= 1000 it runs for ``--radio-duration`` only.
 
+The field (``--field N``, default 10,000): the same robots at the CC2420's
+lowest power, -25 dBm (PA_LEVEL 3), spread at 0.0538 per m^2, the density at
+which a beacon's expected receivers above the -110 dBm cutoff (path loss and
+4 dB shadowing of the generic profile, integrated over the disc the cutoff
+range bounds, 18.9 m) number 50: neighbourhoods bounded by the channel, so
+the radio's work grows with N. Its runs report the receivers per beacon
+they saw, and undo the cell grid and the near-transmission signal sums.
+
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
-Final line: key=value for the largest N (rtf without radio, rtf with radio, peak memory).
+                             [--field N] [--field-duration S] [--table N]
+Final line: field_rtf (the field), table_rtf (the saturated table, radio on), field_peak_mem_mb, small_rtf
+(the smallest N, population path, radio off). Run it with ``taskset -c 0`` for one core.
 """
 
 from __future__ import annotations
@@ -47,6 +57,7 @@ import time
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
+from radio import medium  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -54,10 +65,17 @@ from testbed.placement import random_poses  # noqa: E402
 from testbed.platforms import EPUCK  # noqa: E402
 from testbed.world import World  # noqa: E402
 
+FIELD_DENSITY_PER_M2 = 0.0538
+"""Robots per m^2 on the field: 50 expected receivers above the cutoff per beacon at -25 dBm."""
+FIELD_TX_POWER_DBM = -25.0
+"""The CC2420's lowest PA_LEVEL (3) setting."""
+
 
 def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit", table: bool = True,
-          medium_kind: str = "array"):
-    p = ScaleParams(robots=n, interface=interface, radio=RadioConfig() if radio else None, drive=drive)
+          medium_kind: str = "array", field: bool = False, grid: bool = True, air_near: bool = True):
+    config = RadioConfig(tx_power_dbm=FIELD_TX_POWER_DBM) if field else RadioConfig()
+    density = {"density_per_m2": FIELD_DENSITY_PER_M2} if field else {}
+    p = ScaleParams(robots=n, interface=interface, radio=config if radio else None, drive=drive, **density)
     world = World(SCALE.arena(p), seed, drive_model=drive)
     network = None
     if radio:
@@ -65,6 +83,10 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
         world.attach_radio(network, p.radio.antenna_height_m)
         if not table:  # undo: every position by its own callable
             network.medium.use_position_table(None)
+        if not grid:  # undo: scan every node for each transmission's receivers
+            network.medium.grid_min_nodes = None
+        if not air_near:  # undo: every signal sum visits every transmission on the air
+            medium.AIR_NEAR_MIN = 10**12
     poses = random_poses(n, (0.0, 0.0, *world.arena.area_m), EPUCK.radius_m, world.streams.get("placement"))
     robots = [world.add_robot(EPUCK, pose) for pose in poses]
     params = {"beacon_period_s": 1.0 if radio else math.inf}
@@ -78,16 +100,18 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
     return world, population, network
 
 
-UNDO = ("array_medium", "range_table", "explicit_drive")
+UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
-def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = ()) -> dict:
+def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = (),
+        field: bool = False) -> dict:
     """One configuration, in this process: rates, layers, peak memory."""
     start = time.perf_counter()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
                                        table="range_table" not in undo,
-                                       medium_kind="reference" if "array_medium" in undo else "array")
+                                       medium_kind="reference" if "array_medium" in undo else "array",
+                                       field=field, grid="cell_grid" not in undo, air_near="air_near" not in undo)
     setup = time.perf_counter() - start
     start = time.perf_counter()
     world.run(duration_s)
@@ -102,12 +126,15 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
             "wall_s": wall, "rtf": duration_s / wall, "robot_s_per_s": n * duration_s / wall,
             "layers_s_per_sim_s": {k: v / duration_s for k, v in layers.items()},
             "frames_sent": sum(c.sent for c in network.counters.values()) if network else 0,
+            "receivers_per_frame": (sum(n for (kind, _), n in network.fates.items() if kind == "data")
+                                    / max(1, sum(c.sent for c in network.counters.values()))) if network else 0,
             "peak_mem_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = ()) -> dict:
+def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = (),
+                   field: bool = False) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--one", str(n), interface, str(int(radio)), str(duration_s),
-           ",".join(undo)]
+           ",".join(undo), str(int(field))]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -150,8 +177,9 @@ def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--one":
-        n, interface, radio, duration, undo = sys.argv[2:7]
-        print(json.dumps(one(int(n), interface, radio == "1", float(duration), tuple(filter(None, undo.split(","))))))
+        n, interface, radio, duration, undo, field = sys.argv[2:8]
+        print(json.dumps(one(int(n), interface, radio == "1", float(duration), tuple(filter(None, undo.split(","))),
+                             field == "1")))
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000])
@@ -159,6 +187,9 @@ def main() -> None:
     parser.add_argument("--radio-duration", type=float, default=None,
                         help="simulated s, radio on (default 200000/N^2 s, 0.1-20)")
     parser.add_argument("--per-robot-max", type=int, default=1000, help="largest N for the per-robot reference run")
+    parser.add_argument("--field", type=int, default=10000, help="robots on the field")
+    parser.add_argument("--field-duration", type=float, default=2.0, help="simulated s on the field")
+    parser.add_argument("--table", type=int, default=1000, help="robots on the saturated table (radio on)")
     args = parser.parse_args()
     rows = []
     print(f"{'N':>6} {'config':>18} {'rtf':>9} {'robot-s/s':>10} {'setup s':>8} {'peak MB':>8}  "
@@ -208,11 +239,30 @@ def main() -> None:
     big = [r for r in rows if r["n"] == max(args.robots)]
     no_radio = next(r for r in big if r["interface"] == "population" and not r["radio"])
     with_radio = next(r for r in big if r["radio"])
-    print(f"robots={no_radio['n']} rtf={no_radio['rtf']:.3f} rtf_radio={with_radio['rtf']:.4f} "
+    print(f"largest table: robots={no_radio['n']} rtf={no_radio['rtf']:.3f} rtf_radio={with_radio['rtf']:.4f} "
           f"robot_s_per_s={no_radio['robot_s_per_s']:.0f} peak_mem_mb={max(r['peak_mem_mb'] for r in big):.0f} "
           f"physics_s_per_s={no_radio['layers_s_per_sim_s']['physics']:.3f} "
           f"sensors_s_per_s={no_radio['layers_s_per_sim_s']['sensors']:.3f}")
-
+    field = subprocess_one(args.field, "population", True, args.field_duration, field=True)
+    layers = " / ".join(f"{field['layers_s_per_sim_s'][k]:.3f}" for k in ("physics", "sensors", "agents",
+                                                                            "radio+kernel"))
+    print(f"field: {args.field} robots, {FIELD_DENSITY_PER_M2} per m^2, {FIELD_TX_POWER_DBM:g} dBm: rtf "
+          f"{field['rtf']:.3f}, {field['receivers_per_frame']:.1f} receivers above the cutoff per beacon, peak "
+          f"{field['peak_mem_mb']:.0f} MB, setup {field['setup_s']:.1f} s; wall s per simulated s: {layers}")
+    short = min(1.0, args.field_duration)
+    base = subprocess_one(args.field, "population", True, short, field=True)
+    for undo in ("cell_grid", "air_near"):
+        off = subprocess_one(args.field, "population", True, short, (undo,), field=True)
+        print(f"  field radio run ({short:g} s): rtf {base['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
+              f"ratio {base['rtf'] / off['rtf']:.2f}")
+    table = subprocess_one(args.table, "population", True, 2.0)
+    print(f"saturated table: {args.table} robots, radio on, 2 s: rtf {table['rtf']:.3f}, "
+          f"{table['receivers_per_frame']:.0f} receivers per beacon")
+    small = next((r for r in rows if r["n"] == min(args.robots) and r["interface"] == "population"
+                  and not r["radio"]), None)
+    small_rtf = small["rtf"] if small is not None else float("nan")
+    print(f"field_rtf={field['rtf']:.3f} table_rtf={table['rtf']:.3f} field_peak_mem_mb={field['peak_mem_mb']:.0f} "
+          f"small_rtf={small_rtf:.1f}")
 
 if __name__ == "__main__":
     main()

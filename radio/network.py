@@ -77,6 +77,10 @@ class RadioNetwork:
         self.counters: dict[int, NodeCounters] = {}
         self.node_config: dict[int, RadioConfig] = {}
         self.on_receive: Callable[[int, bytes, int, float, float], None] = lambda *frame: None
+        self.bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, list[int], float], None]] | None = None
+        """(``on_receive``, ``receive_many(nodes, payload, source, rssi_dbm, t_s)``): a broadcast's intact
+        copies go to ``receive_many`` in one call, but only while ``on_receive`` is still the first (a
+        scenario that wraps ``on_receive`` sees every frame)."""
         self.record = record
         self.messages: list[tuple] = []
         self.fates: Counter = Counter()
@@ -187,6 +191,11 @@ class RadioNetwork:
         if not delivered.any():
             return
         on_receive, now = self.on_receive, self.env.now  # a scenario may have wrapped it: always through it
+        if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:
+            nodes = self.medium.node_ids()[rows[delivered]]
+            self.bulk_receiver[1](nodes, frame.payload, frame.source,
+                                  [r for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok], now)
+            return
         for node, rssi, ok in zip(ids, rssi_dbm, delivered.tolist(), strict=True):
             if ok:
                 on_receive(node, frame.payload, frame.source, float(rssi), now)

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import simpy
 
-from agents.api import PopulationAgent, PopulationInfo, PopulationObservation
+from agents.api import PopulationAgent, PopulationInfo, PopulationObservation, RxBatch
 from testbed.raycast import ray_distances_m
 from testbed.robot import Robot
 
@@ -56,6 +56,10 @@ class Population:
         self.walls = (np.array([a for a, _ in segments], float), np.array([b for _, b in segments], float),
                       world.arena.wall_thickness_m / 2)
         self.timing_s = {"sensors": 0.0, "agents": 0.0}
+        self.row_by_id = np.full(max(self.row_of) + 1, -1, np.int64)
+        self.row_by_id[self.ids] = np.arange(len(self.ids))
+        self._pending: list[tuple[list[int], bytes, int, list[float], float]] = []
+        world.join_population(self, self.robots)
         agent.reset(PopulationInfo(tuple(int(i) for i in self.ids), spec, self.period_s, dict(params or {}),
                                    streams.get(f"population/{name}/agent")))
         world.env.process(self._control(phase_s))
@@ -102,15 +106,22 @@ class Population:
         steps = np.floor(true + self.slip).astype(np.int64)
         return PopulationObservation(t_s, tick, proximity, floor, steps, self.collect_rx())
 
-    def collect_rx(self) -> tuple[tuple, ...]:
-        """Each robot's received frames since the last tick, emptying the inboxes that have any."""
-        rx: list[tuple] = [()] * len(self.ids)
-        inboxes, row_of = self.world.inboxes, self.row_of
-        for robot_id in self.world.take_filled_inboxes(self.id_set):
-            inbox = inboxes[robot_id]
-            rx[row_of[robot_id]] = tuple(inbox)
-            inbox.clear()
-        return tuple(rx)
+    def receive(self, robot_ids: list[int], payload: bytes, source: int, rssi_dbm: list[float], t_s: float) -> None:
+        """One frame's copies at some of this population's robots (``World.deliver`` and the radio's bulk
+        path): kept as they came, made into arrays at the next tick."""
+        self._pending.append((robot_ids, payload, source, rssi_dbm, t_s))
+
+    def collect_rx(self) -> RxBatch | None:
+        """The frames received since the last tick, in the order they arrived (None: none)."""
+        if not self._pending:
+            return None
+        pending, self._pending = self._pending, []
+        sizes = np.array([len(ids) for ids, *_ in pending])
+        robot = self.row_by_id[np.concatenate([np.asarray(ids, np.int64) for ids, *_ in pending])]
+        return RxBatch(len(self.ids), robot, np.repeat([p[2] for p in pending], sizes),
+                       np.concatenate([np.asarray(p[3], float) for p in pending]),
+                       np.repeat([p[4] for p in pending], sizes), np.repeat(np.arange(len(pending)), sizes),
+                       tuple(p[1] for p in pending))
 
     # --- the tick -----------------------------------------------------------------------
     def _control(self, phase_s: float) -> Iterator[simpy.Event]:

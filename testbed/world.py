@@ -35,6 +35,7 @@ class Radio(Protocol):
     """What the world needs of a radio network (``radio.network.RadioNetwork``)."""
 
     on_receive: Callable[[int, bytes, int, float, float], None]
+    bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, list[int], float], None]] | None
 
     def send(self, source: int, payload: bytes, destination: int) -> None: ...
 
@@ -48,10 +49,12 @@ class Radio(Protocol):
 
 class World:
     def __init__(self, arena: Arena, seed: int, physics_dt_s: float = 0.01, sensor_noise: bool = True,
-                 physics_iterations: int = 20, drive_model: DriveModel = "joint") -> None:
-        """``drive_model``: how wheels pull their bodies (``testbed.drive``); ``explicit`` is for scale."""
+                 physics_iterations: int = 20, drive_model: DriveModel = "joint", bulk_rx: bool = True) -> None:
+        """``drive_model``: how wheels pull their bodies (``testbed.drive``); ``explicit`` is for scale.
+        ``bulk_rx``: a broadcast's copies for robots of populations arrive in one call from the radio (False:
+        one call per copy, as before; the same observations)."""
         self.arena, self.physics_dt_s, self.sensor_noise = arena, physics_dt_s, sensor_noise
-        self.drive_model = drive_model
+        self.drive_model, self.bulk_rx = drive_model, bulk_rx
         self.streams = Streams(seed)
         self.env = simpy.Environment()
         self.space = pymunk.Space()
@@ -70,7 +73,8 @@ class World:
         self._odometer_m = np.zeros(8)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
-        self._filled: set[int] = set()
+        self._population_of: list[Any] = []
+        """Robot id -> the ``Population`` that ticks it (None: its own agent, frames into ``inboxes``)."""
         self._control_written: list[tuple[float, float, float] | None] = []
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
@@ -94,6 +98,7 @@ class World:
         """Put every robot (present and future) on ``radio``; received frames reach agents' ``obs.rx``."""
         self.radio, self.antenna_height_m = radio, antenna_height_m
         radio.on_receive = self._receive
+        radio.bulk_receiver = (self._receive, self._receive_many) if self.bulk_rx else None
         radio.use_position_table(self._radio_positions)
         for robot in self.robots:
             self._join_radio(robot)
@@ -107,6 +112,7 @@ class World:
             self._odometer_m = np.concatenate([self._odometer_m, np.zeros_like(self._odometer_m)])
         self._by_shape[robot.shape] = robot
         self.inboxes[robot.id] = []
+        self._population_of.append(None)
         if self.radio is not None:
             self._join_radio(robot)
         return robot
@@ -138,6 +144,26 @@ class World:
     def _receive(self, node: int, payload: bytes, source: int, rssi_dbm: float, t_s: float) -> None:
         if node in self.inboxes and self.robots[node].alive:
             self.deliver(node, RxFrame(payload, source, rssi_dbm, t_s))
+
+    def _receive_many(self, nodes: np.ndarray, payload: bytes, source: int, rssi_dbm: list[int],
+                      t_s: float) -> None:
+        """One broadcast's intact copies at ``nodes``: ``_receive`` for each, but a population's robots get
+        theirs as one chunk of arrays."""
+        robots, members = self.robots, self._population_of
+        rssi = [float(r) for r in rssi_dbm]
+        by_population: dict[int, tuple[Any, list[int], list[float]]] = {}
+        for node, power in zip(nodes.tolist(), rssi, strict=True):
+            if node >= len(robots) or not robots[node].alive:  # not a robot (a basestation), or dead
+                continue
+            population = members[node]
+            if population is None:
+                self.deliver(node, RxFrame(payload, source, power, t_s))
+            else:
+                _, ids, powers = by_population.setdefault(id(population), (population, [], []))
+                ids.append(node)
+                powers.append(power)
+        for population, ids, powers in by_population.values():
+            population.receive(ids, payload, source, powers, t_s)
 
     def add_sensor(self, robot: Robot, field: str, read: Callable[[float], Any]) -> None:
         """Fill ``Observation.<field>`` of ``robot`` with ``read(t_s)`` at every control tick."""
@@ -204,15 +230,18 @@ class World:
 
     def deliver(self, robot_id: int, frame: RxFrame) -> None:
         """Hand a received frame to a robot; its agent sees it at its next tick."""
-        self.inboxes[robot_id].append(frame)
-        self._filled.add(robot_id)
+        population = self._population_of[robot_id]
+        if population is None:
+            self.inboxes[robot_id].append(frame)
+        else:
+            population.receive([robot_id], frame.payload, frame.source, [frame.rssi_dbm], frame.t_s)
 
-    def take_filled_inboxes(self, ids: set[int]) -> list[int]:
-        """The robots among ``ids`` that may have frames waiting (so a population of 10,000 need not
-        look into every inbox), forgotten until a frame arrives again."""
-        filled = sorted(self._filled & ids)  # CPython walks the smaller set
-        self._filled.difference_update(filled)
-        return filled
+    def join_population(self, population: Any, robots: list[Robot]) -> None:
+        """From now on ``population`` takes the frames of ``robots`` (``Population.receive``)."""
+        for robot in robots:
+            if self._population_of[robot.id] is not None:
+                raise ValueError(f"robot {robot.id} is in a population already")
+            self._population_of[robot.id] = population
 
     def poses(self) -> np.ndarray:
         """(N, 3) array of x, y, heading."""

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from agents.api import Action
-from agents.random_walk import RandomWalkPopulation
+from agents.random_walk import RandomWalkAgent, RandomWalkPopulation
+from radio.config import RadioConfig
 from runs.cli import main
 from runs.scenarios.scale import SCALE, ScaleParams
 from runs.spec import RecordSpec, RunSpec
@@ -141,3 +142,63 @@ def test_the_reference_medium_gives_the_same_scale_run(monkeypatch):
     monkeypatch.setitem(network.MEDIUMS, "array", network.MEDIUMS["reference"])
     reference = SCALE.run(run)
     assert array.robots == reference.robots and array.trajectories == reference.trajectories
+
+
+def test_a_moving_field_on_the_grid_gives_the_reference_run(monkeypatch):
+    """Robots walking on a field where a beacon reaches a part of it: the cell grid, the signal sums that
+    visit only the transmissions near and the links kept around each sender (all forced on from 1) give
+    the reference medium's run."""
+    from radio import medium, network
+
+    p = ScaleParams(robots=300, density_per_m2=0.05, radio=RadioConfig(tx_power_dbm=-25.0), beacon_period_s=0.2)
+    run = RunSpec("0000", 0, "scale", 0, 8, 2.0, p, RecordSpec(trajectories=True))
+    monkeypatch.setattr(medium, "GRID_MIN_NODES", 1)
+    monkeypatch.setattr(medium, "AIR_NEAR_MIN", 1)
+    monkeypatch.setattr(medium, "LINK_ROWS_MAX", 1)  # links kept per sender around it, drawn again as it moves
+    monkeypatch.setattr(medium, "LINK_MARGIN_M", 0.05)
+    grid = SCALE.run(run)
+    monkeypatch.setitem(network.MEDIUMS, "array", network.MEDIUMS["reference"])
+    reference = SCALE.run(run)
+    assert grid.robots == reference.robots and grid.trajectories == reference.trajectories
+    heard = [r["frames_received"] for r in grid.robots]
+    assert 0 < np.mean(heard) < 0.5 * 299 * 10  # each hears some beacons, far from all of them
+
+
+class Recording(RandomWalkPopulation):
+    """The random walk, keeping every frame it was handed, per robot."""
+
+    def reset(self, info):
+        super().reset(info)
+        self.seen = []
+
+    def step(self, obs):
+        self.seen.append(obs.rx.per_robot() if obs.rx is not None else None)
+        return super().step(obs)
+
+
+@pytest.mark.parametrize("wrapped", [False, True])
+def test_frames_in_bulk_are_the_frames_one_by_one(wrapped):
+    """A population's frames from the radio's bulk path equal those handed over one call per copy, in
+    order; and a scenario that wraps ``on_receive`` still sees every copy (the bulk path stands aside)."""
+    from radio.network import RadioNetwork
+
+    seen, wrapper_calls = [], []
+    for bulk in (True, False):
+        world = World(Arena(area_m=(1.5, 0.9)), 3, bulk_rx=bulk)
+        network = RadioNetwork(world.env, RadioConfig(rx_host_drop_prob=0.1), world.streams.get)
+        world.attach_radio(network)
+        if wrapped:
+            inner = network.on_receive
+            network.on_receive = lambda *frame, inner=inner: (wrapper_calls.append(frame), inner(*frame))
+        poses = random_poses(12, (0.0, 0.0, 1.5, 0.9), EPUCK.radius_m, world.streams.get("placement"))
+        robots = [world.add_robot(EPUCK, pose) for pose in poses]
+        agent = Recording()
+        world.add_population("epuck", robots[:10], agent, {"beacon_period_s": 0.2})
+        for robot in robots[10:]:  # two robots on their own agents hear the same broadcasts
+            world.add_agent(robot, RandomWalkAgent(), {"beacon_period_s": 0.2})
+        world.run(3.0)
+        seen.append((agent.seen, agent.heard_total.tolist(), [r.pose for r in robots]))
+    assert seen[0] == seen[1]
+    assert sum(seen[0][1]) > 500 and any(s is not None and len(s[0]) > 1 for s in seen[0][0])
+    if wrapped:
+        assert len(wrapper_calls) == 2 * sum(c.received for c in network.counters.values())
