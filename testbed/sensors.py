@@ -53,7 +53,7 @@ class ProximitySensors:
             rays.append((start, (start[0] + self.range_m * math.cos(heading + a),
                                  start[1] + self.range_m * math.sin(heading + a))))
         out = np.full(len(rays), np.inf)
-        if bounding_box_first:
+        if bounding_box_first and rays:
             xs = [p[0] for ray in rays for p in ray]
             ys = [p[1] for ray in rays for p in ray]
             if not space.bb_query(pymunk.BB(min(xs), min(ys), max(xs), max(ys)), query):
