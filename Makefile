@@ -31,6 +31,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/live.py
 	$(BIN)/python bench/sweep.py
 	$(BIN)/python bench/scale.py
+	$(BIN)/python bench/view.py
 
 calibrate: $(VENV)/.installed
 	$(BIN)/testbed radio calibrate --runs 100 --work results/radio_calibration

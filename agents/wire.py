@@ -220,6 +220,12 @@ def decode_info(data: bytes) -> dict[str, Any]:
     return _loads(data, "info", MAX_INFO_BYTES)
 
 
+def decode_world(data: bytes) -> dict[str, Any]:
+    """A world state or a scene for viewers (``tb/S/world``, ``tb/S/scene``): an entry per robot, so the
+    info's limit, not the ordinary one."""
+    return _loads(data, "world", MAX_INFO_BYTES)
+
+
 def platform_to_dict(spec: PlatformSpec) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in spec.__dict__.items()}
 

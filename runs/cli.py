@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 from runs.spec import SpecError
@@ -86,7 +87,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     result = run_live(runs[args.run], out, args.listen, agents=args.agents, deadline_s=args.deadline_s,
                       startup_timeout_s=args.startup_timeout_s, spec=spec, mode=args.mode, factor=args.factor,
                       user=args.user, password=args.password, config_file=args.zenoh_config,
-                      swistrack_port=args.swistrack_port,
+                      swistrack_port=args.swistrack_port, view_port=args.view,
                       command=["testbed", "live", Path(args.experiment).name, "--run", args.run, *(
                           x for item in args.set for x in ("--set", item))])
     counts = " ".join(f"{k}={v}" for k, v in sorted(result.counters.items()))
@@ -96,6 +97,33 @@ def cmd_live(args: argparse.Namespace) -> int:
         print(f"error: the live run failed: {result.reason} (logs/{args.run}.log in {out})", file=sys.stderr)
         return EXIT_USAGE
     return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from runs.view.server import ViewServer
+
+    if (args.results is None) == (args.session is None):
+        raise SpecError("DIR/--session", "give a results folder to replay (DIR --run ID) or a live session "
+                        "(--session S --connect ENDPOINT), not both")
+    if args.session is not None:
+        from runs.view.live_source import LiveSource
+
+        source, live = LiveSource(args.session, args.connect, timeout_s=args.timeout_s), True
+    else:
+        from runs.view.replay import Replay
+
+        source, live = Replay(Path(args.results), args.run), False
+    server = ViewServer(source, live, args.host, args.port)
+    print(f"view at {server.url} (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        server.close()
+        if live:
+            source.close()
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
@@ -361,9 +389,24 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--swistrack-port", type=int, default=None, metavar="PORT",
                       help="also serve the tracker in SwisTrack's TCP protocol on loopback (SwisTrack: 3000)")
     live.add_argument("--startup-timeout-s", type=float, default=60.0)
+    live.add_argument("--view", type=int, default=None, metavar="PORT",
+                      help="serve a page that follows the run at http://127.0.0.1:PORT/ (0: any free port)")
     live.add_argument("--seed", type=int, default=None)
     live.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     live.set_defaults(func=cmd_live)
+
+    view = verbs.add_parser("view", help="watch a run in a browser: replay a results folder, or follow a live run",
+                            description="testbed view DIR --run ID replays a recorded run (its trajectories and, "
+                                        "if recorded, its message log); testbed view --session S --connect "
+                                        "ENDPOINT follows a live run. Serves a page on loopback; read-only.")
+    view.add_argument("results", nargs="?", default=None, metavar="DIR")
+    view.add_argument("--run", default="0000", metavar="ID")
+    view.add_argument("--session", default=None, help="a live run's session id (testbed live prints it)")
+    view.add_argument("--connect", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
+    view.add_argument("--host", default="127.0.0.1", help="address to serve on (default loopback)")
+    view.add_argument("--port", type=int, default=8050)
+    view.add_argument("--timeout-s", type=float, default=30.0, help="how long to wait for a live emulator")
+    view.set_defaults(func=cmd_view)
 
     agent = verbs.add_parser("agent", help="run one robot's controller against a live emulator or a bridge",
                              description="testbed agent NAME --robot ID --session S --connect ENDPOINT",

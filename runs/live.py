@@ -66,6 +66,10 @@ RESEND_S = 0.05
 """Wall time after which an unanswered Observation is published again."""
 REPORT_TIMEOUT_S = 30.0
 """How long the emulator waits for an agent's end-of-run report."""
+VIEW_PERIOD_S = 0.1
+"""Simulated seconds between world states on tb/S/world (for viewers)."""
+VIEW_MAX_HZ = 25.0
+"""At most this many world states a wall second: a lockstep run far faster than real time is sampled."""
 ACTION_QUEUE = 1 << 17
 """Messages the action channel holds before zenoh's receiving thread would wait for the simulation."""
 
@@ -124,6 +128,12 @@ class LiveHub:
         self.event_pub = self.z.declare_publisher(f"{self.prefix}/events")
         self.publishers: dict[int, Any] = {}
         self.queryable = self.z.declare_queryable(f"{self.prefix}/info", self._on_query)
+        self.world_pub = self.z.declare_publisher(f"{self.prefix}/world")
+        self.scene: dict[str, Any] | None = None
+        """The run's scene (``runs.view.scene``), answered on tb/S/scene for viewers."""
+        self.scene_queryable = self.z.declare_queryable(f"{self.prefix}/scene", self._on_scene_query)
+        self.world: Any = None
+        self._view_last = (0.0, 0.0)  # (wall, simulated) time of the last world state sent
         # Actions are taken from a channel on the simulation's thread: a callback handing each over through
         # an Event cost a thread wake-up per tick. The channel is large enough that a flood of junk never
         # holds zenoh's receiving thread back; wake-ups (a deadline, a lost agent) arrive on it as messages
@@ -193,6 +203,37 @@ class LiveHub:
     # --- zenoh callbacks ---------------------------------------------------------------
     def _on_query(self, query: Any) -> None:
         query.reply(f"{self.prefix}/info", encode_info(self.info()))
+
+    def _on_scene_query(self, query: Any) -> None:
+        if self.scene is not None:
+            query.reply(f"{self.prefix}/scene", encode_info(self.scene))
+
+    # --- viewers -----------------------------------------------------------------------
+    def watch(self, world: Any) -> None:
+        """Publish ``world``'s state on tb/S/world every VIEW_PERIOD_S simulated (a ``WORLD_LISTENERS``
+        entry: the newest world is the run's, a scenario's earlier ones are left alone)."""
+        from runs.view.scene import arena_json
+
+        self.world = world
+        if self.scene is not None:  # the arena the run is in (a scenario may build it only now)
+            self.scene = {**self.scene, "arena": arena_json(world.arena), "version": self.scene["version"] + 1}
+        world.every(VIEW_PERIOD_S, lambda t_s, w=world: self.publish_world(w))
+
+    def publish_world(self, world: Any) -> None:
+        """One world state for viewers, unless one went out less than 1 / VIEW_MAX_HZ wall seconds ago."""
+        from runs.view.scene import world_state
+
+        wall, sim = time.monotonic(), world.env.now
+        last_wall, last_sim = self._view_last
+        if world is not self.world or (last_wall and wall - last_wall < 1.0 / VIEW_MAX_HZ):
+            return
+        state = world_state(world, rtf=(sim - last_sim) / (wall - last_wall) if last_wall else None)
+        state["scene"] = self.scene["version"] if self.scene is not None else 0
+        radio = getattr(world.radio, "messages", None)
+        if radio:
+            state["radio"] = recent_radio_lines(radio, sim)
+        self._view_last = (wall, sim)
+        self.world_pub.put(encode_info(state))
 
     def _drop(self, reason: str) -> None:
         with self.lock:
@@ -413,6 +454,20 @@ class LiveHub:
             self._dictionary.close()
 
 
+def recent_radio_lines(messages: list[tuple], now_s: float) -> list[list]:
+    """The data frames of a network's message log (``radio.network.MESSAGE_COLUMNS``) that reached a receiver
+    in the last RADIO_LINE_S: [source, receiver, fate, age_s], newest last, at most RADIO_LINES_MAX."""
+    from runs.view.replay import RADIO_LINE_S, RADIO_LINES_MAX
+
+    lines = []
+    for t_s, _, _, kind, source, _, receiver, _, fate, *_ in reversed(messages):
+        if now_s - t_s > RADIO_LINE_S or len(lines) >= RADIO_LINES_MAX:
+            break
+        if kind == "data" and receiver != "":
+            lines.append([source, receiver, fate, round(now_s - t_s, 4)])
+    return lines[::-1]
+
+
 class RemoteAgent:
     """The kernel-facing proxy for an agent that lives in another process."""
 
@@ -477,6 +532,25 @@ def testbed_command() -> str:
     return str(script) if script.exists() else "testbed"
 
 
+VIEW_LINGER_S = 1.0
+"""With a viewer, how long the emulator stays after the run so the page sees its end."""
+
+
+def start_viewer(session_id: str, connect: str, port: int) -> tuple[Any, Any]:
+    """A page that follows this run (``testbed live --view``): a ``LiveSource`` and its ``ViewServer``."""
+    from runs.view.live_source import LiveSource
+    from runs.view.server import ViewServer
+
+    source = LiveSource(session_id, connect)
+    try:
+        server = ViewServer(source, True, "127.0.0.1", port)
+    except BaseException:
+        source.close()
+        raise
+    print(f"view at {server.url}", flush=True)
+    return server, source
+
+
 @dataclass
 class LiveResult:
     summary_status: str
@@ -491,16 +565,22 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
              startup_timeout_s: float = 60.0, command: list[str] = (), spec: Any = None,
              session_id: str | None = None, on_hub: Any = None, mode: str = "lockstep", factor: float = 1.0,
              user: str | None = None, password: str | None = None, config_file: str | None = None,
-             swistrack_port: int | None = None) -> LiveResult:
-    """Run one run with every agent in its own process; write the results folder as ``testbed run`` would."""
+             swistrack_port: int | None = None, view_port: int | None = None) -> LiveResult:
+    """Run one run with every agent in its own process; write the results folder as ``testbed run`` would.
+
+    ``view_port``: also serve a page that follows the run (``runs.view``) on loopback, 0 for any free port."""
     from runs.runner import assemble, execute, prepare, save_run
     from runs.scenarios.base import AGENT_FACTORY
 
     connect = listen
     hub = LiveHub(listen, session_id=session_id, deadline_s=deadline_s, startup_timeout_s=startup_timeout_s,
                   user=user, password=password, config_file=config_file, mode=mode, factor=factor)
+    from runs.view.scene import scene_of
+
+    hub.scene = scene_of(run, f"live session {hub.session_id}: {run.scenario}, run {run.run_id} (seed {run.seed})")
     if on_hub is not None:
         on_hub(hub)
+    viewer = start_viewer(hub.session_id, connect, view_port) if view_port is not None else None
     spawned = SpawnedAgents()
 
     def ready(links: dict[int, RobotLink]) -> None:
@@ -517,11 +597,13 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
                 print(f"  (each with {PASSWORD_VARIABLE} set to the password, or --password)", flush=True)
     hub.on_ready = ready
     from testbed.tracking import FRAME_LISTENERS
+    from testbed.world import WORLD_LISTENERS
     from tracker.swistrack import SwisTrackServer
 
     swistrack = SwisTrackServer(port=swistrack_port) if swistrack_port is not None else None
     listeners = (hub.publish_frame, *((swistrack.publish,) if swistrack else ()))
     token, frames_token = AGENT_FACTORY.set(hub.factory), FRAME_LISTENERS.set(listeners)
+    worlds_token = WORLD_LISTENERS.set((hub.watch,))
     try:
         transport = {"kind": "live", "agents": agents, "mode": mode, "factor": factor, "deadline_s": deadline_s}
         _, shown = prepare(spec, out, list(command), transport=transport)
@@ -543,7 +625,12 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     finally:
         AGENT_FACTORY.reset(token)
         FRAME_LISTENERS.reset(frames_token)
+        WORLD_LISTENERS.reset(worlds_token)
         spawned.stop()
+        if viewer is not None:
+            time.sleep(VIEW_LINGER_S)  # the page gets the last state and the run's end
+            viewer[0].close()
+            viewer[1].close()
         hub.close()
         if swistrack is not None:
             swistrack.close()

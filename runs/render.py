@@ -32,7 +32,13 @@ def find_run(results: Path, run_id: str) -> tuple[RunSpec, Arena, pd.DataFrame]:
     if not traj.exists():
         raise SpecError("--run", f"run {run_id} has no trajectories (set record.trajectories = true)")
     run = runs[run_id]
-    return run, get_scenario(spec.scenario).arena(run.params), pd.read_csv(traj)
+    trajectories = pd.read_csv(traj)
+    scenario = get_scenario(spec.scenario)
+    if hasattr(scenario, "arena"):
+        return run, scenario.arena(run.params), trajectories
+    # a scenario that builds its arena during the run (seed 000's chains): the extent the robots covered
+    size = (float(trajectories.x_m.max()) + 0.1, float(trajectories.y_m.max()) + 0.1) if len(trajectories) else (1, 1)
+    return run, Arena(area_m=size, lines=False, table_margin_m=0.0), trajectories
 
 
 def robot_radius_m(run: RunSpec) -> float:

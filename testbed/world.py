@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 from dataclasses import replace
 from typing import Any, Protocol
 
@@ -29,6 +30,11 @@ from testbed.robot import Robot
 BATCH_MIN_ROBOTS = 32
 """From this many robots the physics step reads and writes body state in batches (bench/scale.py: below it,
 the batch buffers cost more than the per-robot attribute access they save)."""
+
+
+WORLD_LISTENERS: ContextVar[tuple[Callable[[World], None], ...]] = ContextVar("world_listeners", default=())
+"""Called with every World when it is made (live mode: a viewer's ``tb/S/world`` publisher). A listener may
+add processes that read the world; it must never change it."""
 
 
 class Radio(Protocol):
@@ -92,6 +98,8 @@ class World:
         self.space.on_collision(ROBOT, WALL, begin=self._robot_other("wall_collisions"))
         self.space.on_collision(ROBOT, MOVABLE, begin=self._robot_other("object_collisions"))
         self.env.process(self._physics())
+        for listener in WORLD_LISTENERS.get():
+            listener(self)
 
     # --- building -------------------------------------------------------------------
     def attach_radio(self, radio: Radio, antenna_height_m: float = 0.05) -> None:

@@ -42,7 +42,8 @@ def valid(name: str, payload: bytes | dict) -> bool:
 
 def test_every_schema_is_a_valid_json_schema():
     names = sorted(p.stem for p in SCHEMAS.glob("*.json"))
-    assert names == ["action", "clock", "event", "info", "join", "live_events", "observation", "report", "tracker"]
+    assert names == ["action", "clock", "event", "info", "join", "live_events", "observation", "report", "scene",
+                     "tracker", "world"]
     for name in names:
         jsonschema.Draft202012Validator.check_schema(schema(name))
 
@@ -93,6 +94,7 @@ def test_what_a_live_run_sends_validates(tmp_path):
     from agents.runtime import zenoh_config
     from tracker.frames import Track, TrackerFrame
     spec = spec_file(tmp_path, duration=2.0, robots=2)
+    spec.write_text(spec.read_text() + "messages = true\n")  # the world states carry radio lines then
     port, session = free_port(), "schema" + os.urandom(4).hex()
     experiment = load_experiment(spec)
     result = {}
@@ -116,6 +118,8 @@ def test_what_a_live_run_sends_validates(tmp_path):
                 if reply.ok is not None and len(json.loads(reply.ok.payload.to_bytes())["robots"]) == 2:
                     info = json.loads(reply.ok.payload.to_bytes())
         assert info is not None and valid("info", info), info
+        scenes = [json.loads(r.ok.payload.to_bytes()) for r in z.get(f"{prefix}/scene", timeout=2.0) if r.ok]
+        assert len(scenes) == 1 and valid("scene", scenes[0]), scenes
         result["hub"].publish_frame(TrackerFrame(1.0, 3, (Track(0, 0.5, 0.25), Track(1, 1.0, 0.5, 0.1))))
         thread.join(timeout=120)
     finally:
@@ -125,10 +129,12 @@ def test_what_a_live_run_sends_validates(tmp_path):
     assert result["live"].summary_status == "ok"
     # what the emulator sends (a peer of the session does not see the agents' actions and joins: the
     # emulator does not forward between peers; those are checked through their encoders above and below)
-    for key, name in (("obs", "observation"), ("clock", "clock"), ("events", "event"), ("tracker", "tracker")):
+    for key, name in (("obs", "observation"), ("clock", "clock"), ("events", "event"), ("tracker", "tracker"),
+                      ("world", "world")):
         assert seen.get(key), (key, sorted(seen))
         for payload in seen[key]:
             assert valid(name, payload), (name, payload[:300])
+    assert any(json.loads(p).get("radio") for p in seen["world"])
     kinds = {json.loads(p)["event"] for p in seen["events"]}
     assert {"agent_accepted", "run_end"} <= kinds
     events = json.loads((tmp_path / "live/live_events.json").read_text())

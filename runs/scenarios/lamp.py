@@ -230,6 +230,10 @@ class LampScenario:
         return [(f"class 1: {p.first}", [(x, y) for x, y, _, _ in first]),
                 (f"class 2: {p.second}", [(x, y) for x, y, _, _ in second])]
 
+    def fixed_nodes_m(self, p: LampParams) -> dict[int, tuple[str, float, float]]:
+        """Radio nodes that are not robots, by node id (name, x, y): the basestation, for pictures of the radio."""
+        return {BASESTATION: ("basestation", p.basestation_m[0], p.basestation_m[1])}
+
     def check(self, p: LampParams) -> None:
         check_profiles(("params.radio_profile", p.radio_profile),
                        ("params.basestation_radio_profile", p.basestation_radio_profile))
