@@ -16,13 +16,21 @@
    extrapolated linearly to 800 runs (stated as extrapolated), or with
    ``--full`` all 800, measured.
 
-Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full]
+3. With ``--before REV``: the same one-run figures and the same protocol
+   subset on a worktree of REV (an earlier commit: the code before an
+   optimization), each in its own process, side by side with this tree's.
+   Run it with ``taskset -c 0`` for the one-core rtf (the protocol then runs
+   its jobs on one core too; leave taskset off for the 2-core wall time).
+
+Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -48,11 +56,34 @@ def one_run(tracker: str, profile: str = "epuck_board") -> tuple[float, float, s
     return result.sim_time_s, wall, result.status, result.extra["wall_s"]
 
 
+def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float]:
+    """(runs, measured wall s, wall s for all 800 runs: measured with ``full``, else extrapolated)."""
+    replicates = 100 if full else max(1, subset // 8)
+    spec = load_experiment(ROOT / "runs/experiments/lamp.toml", [f"replicates={replicates}"])
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = run_experiment(spec, Path(tmp) / "lamp", jobs=jobs, progress=False)
+    return summary.ran, summary.wall_s, summary.wall_s * 100 / replicates
+
+
+def in_tree(tree: Path, subset: int, jobs: int) -> dict:
+    """This script's one-run and protocol figures, measured in another checkout (its own process)."""
+    code = (f"import json, sys; sys.argv = ['lamp']; sys.path.insert(0, {str(tree)!r}); "
+            f"sys.path.insert(0, {str(Path(__file__).parent)!r}); import lamp as bench; "
+            f"sim, wall, status, _ = bench.one_run('analytic', 'generic'); "
+            f"sim_e, wall_e, _, _ = bench.one_run('analytic'); "
+            f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
+            f"print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e, ran=ran, protocol_s=total)))")
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tree, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--subset", type=int, default=16)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--full", action="store_true", help="run all 800 runs instead of extrapolating")
+    parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
     args = parser.parse_args()
     sim_a, wall_a, status_a, layers = one_run("analytic")
     sim_i, wall_i, status_i, _ = one_run("image")
@@ -69,16 +100,24 @@ def main() -> None:
           f"rtf {rtf_g:.0f} ({status_g})")
     print(f"analytic / image speed ratio: {rtf_a / rtf_i:.1f}; e-puck / generic: rtf {rtf_a / rtf_g:.2f}, "
           f"wall per run {wall_a / wall_g:.2f}")
-    replicates = 100 if args.full else max(1, args.subset // 8)
-    spec = load_experiment(ROOT / "runs/experiments/lamp.toml", [f"replicates={replicates}"])
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = run_experiment(spec, Path(tmp) / "lamp", jobs=args.jobs, progress=False)
-    total = summary.wall_s * 100 / replicates
+    ran, wall, total = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
-    print(f"protocol: {summary.ran} runs in {summary.wall_s:.1f} s with --jobs {args.jobs} "
-          f"({summary.sim_s:.0f} simulated s); 800 runs {kind}: {total:.0f} s ({total / 60:.1f} min)")
+    print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}; 800 runs {kind}: {total:.0f} s "
+          f"({total / 60:.1f} min)")
+    if args.before:
+        with tempfile.TemporaryDirectory() as tmp:
+            tree = Path(tmp) / "before"
+            subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), args.before], cwd=ROOT, check=True)
+            try:
+                old = in_tree(tree, args.subset, args.jobs)
+            finally:
+                subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
+        print(f"before ({args.before}): one run rtf {old['rtf']:.0f} (e-puck profile), {old['rtf_generic']:.0f} "
+              f"(generic); protocol 800 runs extrapolated from {old['ran']}: {old['protocol_s']:.0f} s. After/before: "
+              f"rtf {rtf_a / old['rtf']:.2f} (e-puck), {rtf_g / old['rtf_generic']:.2f} (generic); protocol wall "
+              f"{total / old['protocol_s']:.2f}")
     print(f"rtf_analytic={rtf_a:.0f} rtf_image={rtf_i:.1f} rtf_generic={rtf_g:.0f} speed_ratio={rtf_a / rtf_i:.1f} "
-          f"runs={summary.ran} jobs={args.jobs} protocol_wall_s_{kind}={total:.0f}")
+          f"runs={ran} jobs={args.jobs} protocol_wall_s_{kind}={total:.0f}")
 
 
 if __name__ == "__main__":

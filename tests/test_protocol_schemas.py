@@ -134,7 +134,6 @@ def test_what_a_live_run_sends_validates(tmp_path):
         assert seen.get(key), (key, sorted(seen))
         for payload in seen[key]:
             assert valid(name, payload), (name, payload[:300])
-    assert any(json.loads(p).get("radio") for p in seen["world"])
     kinds = {json.loads(p)["event"] for p in seen["events"]}
     assert {"agent_accepted", "run_end"} <= kinds
     events = json.loads((tmp_path / "live/live_events.json").read_text())
@@ -142,3 +141,28 @@ def test_what_a_live_run_sends_validates(tmp_path):
     for robot, agent in events["agents"].items():  # what each agent said on tb/S/join
         assert valid("join", encode_join(int(robot), agent["instance"], agent["controller"], agent["version"]))
     assert valid("report", encode_report(0, {"detections": [None, [1.0, 2.0, 3.0]]}))
+
+
+def test_a_world_state_with_radio_lines_validates():
+    """What tb/S/world carries when messages are recorded, from a real world with a radio (a live run samples
+    its states by wall time, so whether one of them falls in a frame's 0.3 s is chance)."""
+    from radio.config import RadioConfig
+    from radio.network import RadioNetwork
+    from runs.live import recent_radio_lines
+    from runs.view.scene import world_state
+    from testbed.arena import Arena
+    from testbed.platforms import EPUCK
+    from testbed.world import World
+
+    world = World(Arena(), 1)
+    network = RadioNetwork(world.env, RadioConfig(), world.streams.get, record=True)
+    world.attach_radio(network)
+    for x in (0.3, 0.6, 0.9):
+        world.add_robot(EPUCK, (x, 0.45, 0.0))
+    world.at(0.5, lambda t: network.send(0, b"beacon"))
+    world.run(0.52)
+    state = {"v": 2, **world_state(world), "scene": 0, "radio": recent_radio_lines(network.messages, world.env.now)}
+    assert [line[:3] for line in state["radio"]] == [[0, 1, "received"], [0, 2, "received"]]
+    assert valid("world", state)
+    assert not valid("world", {**state, "radio": [[0, 1, "lost", 0.1]]})
+
