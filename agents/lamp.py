@@ -39,7 +39,7 @@ from itertools import repeat
 
 from agents.api import Action, AgentInfo, Observation, TxFrame
 from agents.avoid import Escape, EscapeParams
-from tracker.packets import DEFAULT_LAYOUT, PacketLayout, PositionPacket
+from agents.position_wire import DEFAULT_LAYOUT, PacketLayout, PositionPacket
 
 BASESTATION = 0xFFFD
 

@@ -273,11 +273,11 @@ def cmd_radio_fit(args: argparse.Namespace) -> int:
 def cmd_radio_calibrate(args: argparse.Namespace) -> int:
     import math
 
+    from agents.position_wire import DEFAULT_LAYOUT
     from runs.radio_calibration import Candidate, Evaluation, calibrate, profile_text, side_reception, write_profiles
     from runs.results import atomic_write
     from runs.runner import run_experiment
     from runs.spec import load_experiment
-    from tracker.packets import DEFAULT_LAYOUT
 
     if args.runs < 4:
         raise SpecError("--runs", "must be at least 4 (one per combination of shapes)")

@@ -1,23 +1,57 @@
-"""Agent code must run without the simulator (DESIGN.md): no simpy, pymunk or cv2."""
+"""The walls between packages, checked: every module of a package is imported alone in a fresh interpreter
+and must load none of what that package promises not to use (DESIGN.md, each package's README).
 
+- agents/: a controller runs on a robot's own computer or behind a bridge, without the simulator: no
+  simpy, pymunk or cv2, and nothing of testbed, radio, tracker or runs.
+- radio/ and tracker/: models that take positions and time and know nothing of the kernel, the agents or
+  the batch runner: no testbed, agents or runs.
+"""
+
+import pkgutil
 import subprocess
 import sys
 
 import pytest
 
-from agents import CONTROLLERS
+import agents
+import radio
+import tracker
 
-FORBIDDEN = ("simpy", "pymunk", "cv2", "testbed")
+WALLS = {
+    agents: ("simpy", "pymunk", "cv2", "testbed", "radio", "tracker", "runs"),
+    radio: ("testbed", "agents", "runs"),
+    tracker: ("testbed", "agents", "runs"),
+}
 
 
-@pytest.mark.parametrize("module", sorted({"agents.api", "agents.wire", "agents.runtime", "agents.__main__",
-                                           "agents.caging", "agents.chain_tail", "agents.mlp",
-                                           "agents.camera_detector", "agents.chain_estimator",
-                                           "agents.box_pusher", "agents.box_wire", "agents.deploy_leader",
-                                           "agents.deploy_simple", "agents.deploy_wire", "agents.planner",
-                                           "agents.scan_match",
-                                           *(t.split(":")[0] for t in CONTROLLERS.values())}))
-def test_importing_a_controller_loads_no_simulator(module):
-    code = f"import sys, {module}; print(' '.join(m for m in {FORBIDDEN!r} if m in sys.modules))"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == ""
+def modules(package) -> list[str]:
+    return [package.__name__] + sorted(m.name for m in pkgutil.walk_packages(package.__path__, f"{package.__name__}."))
+
+
+CASES = [(name, forbidden) for package, forbidden in WALLS.items() for name in modules(package)]
+
+
+def loaded(module: str, forbidden: tuple[str, ...]) -> list[str]:
+    """The forbidden top-level packages that importing ``module`` alone loads."""
+    code = (f"import sys, {module}; print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}} & "
+            f"set({forbidden!r}))))")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+
+
+def test_the_walk_finds_every_module():
+    names = {name for name, _ in CASES}
+    assert {"agents.chain", "agents.bridges.thymio", "agents.position_wire", "radio.neighbours",
+            "tracker.service"} <= names
+
+
+@pytest.mark.parametrize(("module", "forbidden"), CASES, ids=[name for name, _ in CASES])
+def test_a_module_loads_nothing_its_package_promises_not_to(module, forbidden):
+    assert loaded(module, forbidden) == []
+
+
+def test_a_forbidden_import_is_caught(tmp_path, monkeypatch):
+    """The check itself: a module that imports what its wall forbids is reported."""
+    (tmp_path / "walltest_pkg").mkdir()
+    (tmp_path / "walltest_pkg/__init__.py").write_text("import testbed.world\n")
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}:{':'.join(sys.path)}")
+    assert loaded("walltest_pkg", WALLS[agents]) == ["pymunk", "simpy", "testbed"]

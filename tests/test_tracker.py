@@ -7,11 +7,11 @@ import time
 import numpy as np
 import pytest
 
+from agents.position_wire import DEFAULT_LAYOUT, PacketLayout, PositionPacket
 from testbed.placement import random_poses
 from tracker.camera import Camera, Scene, render
 from tracker.frames import Track, TrackerFrame
 from tracker.model import AnalyticTracker, AnalyticTrackerParams
-from tracker.packets import DEFAULT_LAYOUT, PacketLayout, PositionPacket
 from tracker.pipeline import Pipeline
 from tracker.swistrack import SwisTrackServer, checksum, nmea, parse
 
@@ -108,7 +108,7 @@ def test_packet_layout_bits_follow_resolution():
 def test_packets_decode_without_the_simulator():
     import subprocess
     import sys
-    code = "import sys, tracker.packets; print(' '.join(m for m in ('cv2','simpy','pymunk') if m in sys.modules))"
+    code = "import sys, agents.position_wire; print(' '.join(m for m in ('cv2','simpy','pymunk') if m in sys.modules))"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == ""
 
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from agents.api import Action, AgentInfo, Observation
+from agents.position_wire import DEFAULT_LAYOUT, PositionPacket
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
@@ -13,7 +14,6 @@ from testbed.tracking import analytic_tracker, image_tracker
 from testbed.world import World
 from tracker.camera import Camera
 from tracker.model import AnalyticTrackerParams
-from tracker.packets import PositionPacket
 from tracker.service import PositionBroadcaster
 
 
@@ -42,7 +42,8 @@ def world_with_basestation(tracker="analytic", outages=()):
     else:
         service = image_tracker(world, Camera(), 10.0, 0.15, outages=outages)
     base = Basestation(network, (1.55, 0.95, 0.1))
-    broadcaster = PositionBroadcaster(world.env, service, base.send, 4, world.streams.get("basestation"))
+    broadcaster = PositionBroadcaster(world.env, service, base.send, 4, world.streams.get("basestation"),
+                                      DEFAULT_LAYOUT)
     return world, agents, broadcaster, base
 
 

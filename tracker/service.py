@@ -4,7 +4,7 @@
 available ``latency_s`` later (outage windows capture nothing).
 ``PositionBroadcaster`` is seed 002's basestation job: about once a second
 (with jitter) it takes the latest available frame, quantizes it into one
-``PositionPacket`` and hands it to the radio. Both are plain SimPy processes
+packet (the robots' format, handed in: ``PacketFormat``) and hands it to the radio. Both are plain SimPy processes
 that know nothing of the simulator: they get a ``capture(t)`` and a
 ``send(payload)`` callable.
 """
@@ -12,12 +12,12 @@ that know nothing of the simulator: they get a ``capture(t)`` and a
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from typing import Protocol
 
 import numpy as np
 import simpy
 
 from tracker.frames import TrackerFrame
-from tracker.packets import DEFAULT_LAYOUT, PacketLayout, PositionPacket
 
 
 class TrackerService:
@@ -57,12 +57,23 @@ class TrackerService:
             listener(frame)
 
 
+class PacketFormat(Protocol):
+    """How positions go into a radio packet: the robots' wire format (``agents.position_wire.PacketLayout``),
+    handed in by whoever wires the basestation, so the tracker never imports agent code."""
+
+    def quantize(self, x_m: float, y_m: float) -> tuple[int, int]:
+        """The position's cells; ValueError outside the encodable area."""
+        ...
+
+    def encode(self, sequence: int, positions: tuple[tuple[float, float] | None, ...], command: int) -> bytes: ...
+
+
 class PositionBroadcaster:
     def __init__(self, env: simpy.Environment, service: TrackerService, send: Callable[[bytes], bool], robots: int,
-                 rng: np.random.Generator, layout: PacketLayout = DEFAULT_LAYOUT, period_s: float = 1.0,
+                 rng: np.random.Generator, layout: PacketFormat, period_s: float = 1.0,
                  jitter_s: float = 0.05, start_s: float = 0.0, max_age_s: float = 1.0) -> None:
         """``send(payload)`` returns False when the basestation is off. Frames older than ``max_age_s``
-        (a tracker outage) are not re-sent."""
+        (a tracker outage) are not re-sent. ``layout``: the packet format, as the robots decode it."""
         self.env, self.service, self.send, self.robots, self.rng = env, service, send, robots, rng
         self.layout, self.period_s, self.jitter_s, self.max_age_s = layout, period_s, jitter_s, max_age_s
         self.sequence = 0
@@ -87,7 +98,7 @@ class PositionBroadcaster:
                     self.out_of_range += 1
                     p = None
             positions.append(p)
-        return PositionPacket(self.sequence, tuple(positions), self.command).encode(self.layout)
+        return self.layout.encode(self.sequence, tuple(positions), self.command)
 
     def _run(self, start_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(start_s)

@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from agents.lamp import BASESTATION
+from agents.position_wire import DEFAULT_LAYOUT, MAGIC
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS, RadioNetwork
@@ -57,7 +58,6 @@ from testbed.tracking import analytic_tracker, image_tracker
 from testbed.world import World
 from tracker.camera import Camera
 from tracker.model import AnalyticTrackerParams
-from tracker.packets import DEFAULT_LAYOUT, MAGIC
 from tracker.service import PositionBroadcaster
 
 
@@ -288,7 +288,7 @@ class LampScenario:
             service = analytic_tracker(world, tracker_params, p.tracker_rate_hz, outages)
         base = Basestation(network, p.basestation_m, BASESTATION, node_config(radio, p.basestation_radio_profile))
         broadcaster = PositionBroadcaster(world.env, service, base.send, p.robots, world.streams.get("basestation"),
-                                          period_s=p.packet_period_s, jitter_s=p.packet_jitter_s)
+                                          DEFAULT_LAYOUT, period_s=p.packet_period_s, jitter_s=p.packet_jitter_s)
         for start, end in p.basestation_off:
             world.at(start, lambda t: base.switch(False))
             world.at(end, lambda t: base.switch(True))

@@ -15,6 +15,10 @@ With the defaults (1 cm over the 150 x 90 cm area plus a 10 cm margin on each
 side: 8 + 7 bits a robot), 10 robots take 4 + 2 + 19 = 25 bytes, within
 TinyOS-2's 28-byte payload. Encoder and decoder must agree on the
 ``PacketLayout``; the basestation and the agents take it from the scenario.
+
+It is a wire format robots decode, so it lives with the agents (beside
+``box_wire`` and ``deploy_wire``); the tracker's basestation gets the layout
+as data and never imports it (``tracker.service.PacketFormat``).
 """
 
 from __future__ import annotations
@@ -52,6 +56,10 @@ class PacketLayout:
                              f"x {self.origin_m[0]}..{self.origin_m[0] + self.extent_m[0]}, "
                              f"y {self.origin_m[1]}..{self.origin_m[1] + self.extent_m[1]} m")
         return qx, qy
+
+    def encode(self, sequence: int, positions: tuple[tuple[float, float] | None, ...], command: int = 0) -> bytes:
+        """One packet in this layout (what the tracker's basestation calls: ``tracker.service.PacketFormat``)."""
+        return PositionPacket(sequence, positions, command).encode(self)
 
 
 DEFAULT_LAYOUT = PacketLayout()
