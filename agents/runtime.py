@@ -150,7 +150,7 @@ def run_agent(robot: int, session_id: str, connect: str, controller: str | None 
                 wake()
 
         def on_emulator(sample: Any) -> None:
-            if str(sample.kind) == "SampleKind.DELETE":
+            if sample.kind == zenoh.SampleKind.DELETE:
                 state["gone"] = True
                 wake()
         def on_report(query: Any) -> None:

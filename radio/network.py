@@ -79,8 +79,12 @@ class RadioNetwork:
         self.on_receive: Callable[[int, bytes, int, float, float], None] = lambda *frame: None
         self.bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, list[int], float], None]] | None = None
         """(``on_receive``, ``receive_many(nodes, payload, source, rssi_dbm, t_s)``): a broadcast's intact
-        copies go to ``receive_many`` in one call, but only while ``on_receive`` is still the first (a
-        scenario that wraps ``on_receive`` sees every frame)."""
+        copies go to ``receive_many`` in one call, while ``on_receive`` is still the first."""
+        self.receive_listeners: list[Callable[[int, bytes, int, float, float], None]] = []
+        """Called like ``on_receive`` with every frame handed to a host, after it: what a scenario counts
+        (the lamp's tracker packets) listens here rather than wrapping the network."""
+        self.send_listeners: list[Callable[[int, bytes, int], None]] = []
+        """Called with ``(source, payload, destination)`` of every frame handed to ``send``, first."""
         self.record = record
         self.messages: list[tuple] = []
         self.fates: Counter = Counter()
@@ -122,6 +126,8 @@ class RadioNetwork:
         return (self.node_config.get(node_id) or self.config).payload_limit_bytes
 
     def send(self, source: int, payload: bytes, destination: int = BROADCAST) -> None:
+        for listener in self.send_listeners:
+            listener(source, payload, destination)
         cfg = self.node_config[source]
         size = len(payload)
         if size > cfg.payload_limit_bytes:
@@ -190,15 +196,21 @@ class RadioNetwork:
                 self.fates[(frame.kind, fate)] += int(which.sum())
         if not delivered.any():
             return
-        on_receive, now = self.on_receive, self.env.now  # a scenario may have wrapped it: always through it
+        on_receive, now = self.on_receive, self.env.now  # whoever set it last: always through it
+        listeners = self.receive_listeners
         if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:
             nodes = self.medium.node_ids()[rows[delivered]]
-            self.bulk_receiver[1](nodes, frame.payload, frame.source,
-                                  [r for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok], now)
+            powers = [r for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok]
+            self.bulk_receiver[1](nodes, frame.payload, frame.source, powers, now)
+            for node, rssi in zip(nodes.tolist() if listeners else (), powers, strict=False):
+                for listener in listeners:
+                    listener(node, frame.payload, frame.source, float(rssi), now)
             return
         for node, rssi, ok in zip(ids, rssi_dbm, delivered.tolist(), strict=True):
             if ok:
                 on_receive(node, frame.payload, frame.source, float(rssi), now)
+                for listener in listeners:
+                    listener(node, frame.payload, frame.source, float(rssi), now)
 
     def _host_flags(self) -> tuple[np.ndarray, np.ndarray]:
         """Per medium row: whether the node is switched on, and its host's drop probability after reception
@@ -233,6 +245,8 @@ class RadioNetwork:
             return
         self._final(frame, receiver, "received", rssi_dbm, sinr_db)
         self.on_receive(receiver, frame.payload, frame.source, float(rssi_dbm), self.env.now)
+        for listener in self.receive_listeners:
+            listener(receiver, frame.payload, frame.source, float(rssi_dbm), self.env.now)
 
     def _final(self, frame: Frame, receiver: int, fate: str, rssi_dbm: float, sinr_db: float) -> None:
         self.counters[receiver].counted[fate] += 1

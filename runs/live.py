@@ -102,6 +102,7 @@ class LiveHub:
 
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be lockstep or realtime, got {mode!r}")
+        self._delete = zenoh.SampleKind.DELETE  # a liveliness token gone (compared by value)
         self.mode, self.factor = mode, factor
         self.wall_start = 0.0
         self.startup_timeout_s = startup_timeout_s
@@ -314,7 +315,7 @@ class LiveHub:
             return self._drop("bad_token")
         with self.lock:
             link = self.links.setdefault(robot_id, RobotLink("", {}))
-            if str(sample.kind) == "SampleKind.DELETE":
+            if sample.kind == self._delete:
                 if instance == link.instance and link.present and not link.lost:
                     link.lost = True
                     self.event("agent_lost", robot=robot_id, instance=instance, t_s=self.now_s,
@@ -607,10 +608,8 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     try:
         transport = {"kind": "live", "agents": agents, "mode": mode, "factor": factor, "deadline_s": deadline_s}
         _, shown = prepare(spec, out, list(command), transport=transport)
-        _, result = execute(run)
-        if "traceback" in result.extra and "TimeoutError" in result.extra["traceback"]:
-            result.status = "error"
-        elif hub.lost and result.status == "ok":
+        _, result = execute(run)  # an exception (agents that never connected too) is status "error" already
+        if hub.lost and result.status == "ok":
             result.status = "agent_lost"
         save_run(out, run, result)
         assemble(out, [run], shown)

@@ -25,7 +25,7 @@ WALLS = {
 
 
 def modules(package) -> list[str]:
-    return [package.__name__] + sorted(m.name for m in pkgutil.walk_packages(package.__path__, f"{package.__name__}."))
+    return [package.__name__, *sorted(m.name for m in pkgutil.walk_packages(package.__path__, f"{package.__name__}."))]
 
 
 CASES = [(name, forbidden) for package, forbidden in WALLS.items() for name in modules(package)]
@@ -47,6 +47,15 @@ def test_the_walk_finds_every_module():
 @pytest.mark.parametrize(("module", "forbidden"), CASES, ids=[name for name, _ in CASES])
 def test_a_module_loads_nothing_its_package_promises_not_to(module, forbidden):
     assert loaded(module, forbidden) == []
+
+
+def test_the_broadcast_address_is_the_same_on_both_sides_of_the_wall():
+    """Agents and the radio may not import each other, so each names the 802.15.4 broadcast address; the
+    kernel hands an agent's destination to the radio unchanged, so they must agree."""
+    from agents.api import BROADCAST as AGENT_BROADCAST
+    from radio.mac import BROADCAST as RADIO_BROADCAST
+
+    assert AGENT_BROADCAST == RADIO_BROADCAST == 0xFFFF
 
 
 def test_a_forbidden_import_is_caught(tmp_path, monkeypatch):

@@ -10,7 +10,7 @@ from radio import phy
 from radio.config import RadioConfig
 from radio.fit import fit_range_test
 from runs.cli import main
-from runs.scenarios.range_test import RANGE_TEST, RangeTestParams
+from runs.scenarios.radio_range import RANGE_TEST, RangeTestParams
 from runs.spec import RecordSpec, RunSpec, run_seed
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -27,6 +27,7 @@ class BridgeHub:
                  listen: str, session_id: str | None = None, **auth: Any) -> None:
         import zenoh
 
+        self._delete = zenoh.SampleKind.DELETE  # a liveliness token gone (compared by value)
         self.robot_id, self.controller, self.kwargs, self.platform = robot_id, controller, kwargs, platform
         self.session_id = session_id or secrets.token_hex(8)
         self.prefix = f"tb/{self.session_id}"
@@ -59,7 +60,7 @@ class BridgeHub:
 
     def _on_token(self, sample: Any) -> None:
         *_, robot, instance = str(sample.key_expr).split("/")
-        if robot != str(self.robot_id) or str(sample.kind) == "SampleKind.DELETE":
+        if robot != str(self.robot_id) or sample.kind == self._delete:
             return
         with self.lock:
             if self.agent is None:

@@ -9,7 +9,7 @@ from runs.spec import SpecError
 
 SCENARIOS: dict[str, str] = {
     "avoid": "runs.scenarios.avoid:AVOID",
-    "range_test": "runs.scenarios.range_test:RANGE_TEST",
+    "range_test": "runs.scenarios.radio_range:RANGE_TEST",
     "lamp": "runs.scenarios.lamp:LAMP",
     "scale": "runs.scenarios.scale:SCALE",
     "autopercep": "runs.scenarios.autopercep:AUTOPERCEP",

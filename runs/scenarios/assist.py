@@ -55,7 +55,7 @@ from agents.deploy_wire import START, Message
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
-from runs.scenarios.base import RunResult, make_agent
+from runs.scenarios.base import RunResult, attach_radio, make_agent
 from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -168,8 +168,7 @@ class AssistScenario:
         leader = world.add_robot(PIONEER, HOME)
         for k in range(len(sites)):
             world.add_robot(AMIGOBOT, (HOME[0] - 0.8 * (k + 1), HOME[1], 0.0))
-        network = RadioNetwork(world.env, RadioConfig(), world.streams.get, record=run.record.messages)
-        world.attach_radio(network)
+        network = attach_radio(world, RadioConfig(), run.record.messages)
         operator = Basestation(network, (HOME[0], HOME[1] + 0.5, 1.0))
         team = [{"id": k + 1, "target": SITES[s][0], "assist": SITES[s][1]} for k, s in enumerate(sites)]
         lead = make_agent("deploy_leader")

@@ -10,9 +10,10 @@ from typing import ClassVar, Literal
 
 from pydantic import Field
 
+from agents import CONTROLLERS
 from radio.config import RadioConfig
-from radio.network import MESSAGE_COLUMNS, RadioNetwork
-from runs.scenarios.base import RunResult, make_agent
+from radio.network import MESSAGE_COLUMNS
+from runs.scenarios.base import RunResult, attach_radio, make_agent
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -31,9 +32,10 @@ class AvoidParams(Strict):
     """The robot model (``testbed.platforms``)."""
     area_m: tuple[float, float] = (1.5, 0.9)
     """Marked area inside the boundary lines (seed 002: 150 x 90 cm)."""
-    controller: Literal["avoid", "beacon"] = "avoid"
+    controller: str = "avoid"
     """``avoid``: drive straight, and on IR contact or a boundary line back off and turn away at random
-    (``agents.avoid``); ``beacon``: the same, and a broadcast every ``beacon_period_s``."""
+    (``agents.avoid``); ``beacon``: the same, and a broadcast every ``beacon_period_s``; or any controller
+    registered in ``agents.CONTROLLERS`` that needs no arguments (agents/README.md: writing one)."""
     beacon_period_s: float = Field(1.0, gt=0)
     """How often the ``beacon`` controller broadcasts."""
     radio: RadioConfig | None = None
@@ -71,6 +73,9 @@ class AvoidScenario:
             raise SpecError("params.area_m", "both sides must be positive")
         radius = PLATFORMS[params.platform].radius_m
         fit = capacity(placement_bounds(self.arena(params)), radius)
+        if params.controller not in CONTROLLERS:
+            raise SpecError("params.controller", f"unknown controller {params.controller!r}; registered: "
+                            + ", ".join(sorted(CONTROLLERS)))
         if params.controller == "beacon" and params.radio is None:
             raise SpecError("params.radio", "the beacon controller needs a radio: add a [params.radio] table")
         if params.robots > fit:
@@ -84,8 +89,7 @@ class AvoidScenario:
         platform = PLATFORMS[p.platform]
         network = None
         if p.radio is not None:
-            network = RadioNetwork(world.env, p.radio, world.streams.get, record=run.record.messages)
-            world.attach_radio(network, p.radio.antenna_height_m)
+            network = attach_radio(world, p.radio, run.record.messages)
         poses = random_poses(p.robots, placement_bounds(arena), platform.radius_m, world.streams.get("placement"))
         agents = []
         for pose in poses:

@@ -12,6 +12,7 @@ from pydantic import BaseModel
 
 from agents import load_controller
 from radio.config import RadioConfig, read_radio_file
+from radio.network import RadioNetwork
 from radio.profiles import profile_values
 from runs.spec import SpecError
 from testbed.arena import Arena
@@ -63,6 +64,14 @@ class Scenario(Protocol):
     def arena(self, params: BaseModel) -> Arena: ...
 
     def run(self, run: Any) -> RunResult: ...
+
+
+def attach_radio(world: Any, config: RadioConfig, record: bool = False) -> RadioNetwork:
+    """A radio network (``radio.network.RadioNetwork``) for ``world``, every robot on it at the config's
+    antenna height: the one way scenarios wire a radio (ns-3's helper). ``record``: log every frame's fate."""
+    network = RadioNetwork(world.env, config, world.streams.get, record=record)
+    world.attach_radio(network, config.antenna_height_m)
+    return network
 
 
 def radio_over_profile(data, default_profile: str):

@@ -60,8 +60,7 @@ from agents.box_pusher import STATES
 from agents.box_wire import ObserverPacket
 from radio.basestation import Basestation
 from radio.config import RadioConfig
-from radio.network import RadioNetwork
-from runs.scenarios.base import RunResult, make_agent
+from runs.scenarios.base import RunResult, attach_radio, make_agent
 from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import MOVABLE, Arena, MovableObject
@@ -249,8 +248,7 @@ class BoxTransportScenario:
         world.space.on_collision(MOVABLE, GOAL, begin=on_touch)
         for pose in poses:
             world.add_robot(KHEPERA_IV, pose)
-        network = RadioNetwork(world.env, RadioConfig(), world.streams.get, record=run.record.messages)
-        world.attach_radio(network)
+        network = attach_radio(world, RadioConfig(), run.record.messages)
         camera = self.camera(p)
         station = Basestation(network, (camera.position_m[0], camera.position_m[1], camera.position_m[2]))
 

@@ -42,9 +42,8 @@ from agents.chain_tail import pack_poses
 from agents.mlp import train
 from radio.basestation import Basestation
 from radio.config import RadioConfig
-from radio.network import RadioNetwork
 from runs.results import csv_bytes
-from runs.scenarios.base import RunResult, in_process_agents, make_agent
+from runs.scenarios.base import RunResult, attach_radio, in_process_agents, make_agent
 from runs.scenarios.columns import METRIC, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -134,8 +133,7 @@ class Chain:
         self.obj = obj
         self.network = None
         if radio:
-            self.network = RadioNetwork(self.world.env, RadioConfig(payload_limit_bytes=116), self.world.streams.get)
-            self.world.attach_radio(self.network)
+            self.network = attach_radio(self.world, RadioConfig(payload_limit_bytes=116))
         d = p.d_m * s
         x0, y0, h0 = start or (0.1 * s, 0.35 * s, 0.0)
         for k in range(1, p.robots + 1):

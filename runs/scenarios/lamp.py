@@ -47,7 +47,7 @@ from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS, RadioNetwork
 from radio.profiles import node_config
 from runs.configurations import load_configurations, place
-from runs.scenarios.base import RunResult, check_profiles, make_agent, radio_over_profile
+from runs.scenarios.base import RunResult, attach_radio, check_profiles, make_agent, radio_over_profile
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -268,8 +268,7 @@ class LampScenario:
         arena = self.arena(p)
         world = World(arena, run.seed, physics_dt_s=p.physics_dt_s)
         radio = p.radio  # the profile, radio_file and [params.radio], in that order (radio_over_profile)
-        network = RadioNetwork(world.env, radio, world.streams.get, record=run.record.messages)
-        world.attach_radio(network, radio.antenna_height_m)
+        network = attach_radio(world, radio, run.record.messages)
         inset = EPUCK.radius_m + 0.02
         poses = random_poses(p.robots, (inset, inset, arena.area_m[0] - inset, arena.area_m[1] - inset),
                              EPUCK.radius_m, world.streams.get("placement"))
@@ -316,20 +315,18 @@ class LampScenario:
             if robot in counts.received and len(payload) > 3 and payload[0] == MAGIC and last.get(robot) != payload[1]:
                 last[robot] = payload[1]
                 counts.received[robot][min(payload[3], 2)] += 1
-        deliver, send = network.on_receive, network.send
 
         def on_receive(node: int, payload: bytes, source: int, rssi_dbm: float, t_s: float) -> None:
-            deliver(node, payload, source, rssi_dbm, t_s)
             if (source == BASESTATION) == (p.scheme == "direct"):
                 count(node, payload)
 
-        def on_send(source: int, payload: bytes, destination: int = 0xFFFF) -> None:
+        def on_send(source: int, payload: bytes, destination: int) -> None:
             if source == BASESTATION and len(payload) > 3 and payload[0] == MAGIC:
                 counts.sent[min(payload[3], 2)] += 1
             elif p.scheme == "relayed":
                 count(source, payload)
-            send(source, payload, destination)
-        network.on_receive, network.send = on_receive, on_send
+        network.receive_listeners.append(on_receive)
+        network.send_listeners.append(on_send)
         return counts
 
     def _phases(self, world: World, broadcaster: PositionBroadcaster, p: LampParams, shapes) -> dict:

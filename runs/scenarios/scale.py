@@ -20,8 +20,8 @@ from pydantic import Field
 
 from agents.random_walk import RandomWalkPopulation
 from radio.config import RadioConfig
-from radio.network import MESSAGE_COLUMNS, RadioNetwork
-from runs.scenarios.base import RunResult, make_agent
+from radio.network import MESSAGE_COLUMNS
+from runs.scenarios.base import RunResult, attach_radio, make_agent
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -103,8 +103,7 @@ class ScaleScenario:
                       physics_iterations=p.physics_iterations, drive_model=p.drive)
         network = None
         if p.radio is not None:
-            network = RadioNetwork(world.env, p.radio, world.streams.get, record=run.record.messages)
-            world.attach_radio(network, p.radio.antenna_height_m)
+            network = attach_radio(world, p.radio, run.record.messages)
         poses = random_poses(p.robots, (0.0, 0.0, *arena.area_m), EPUCK.radius_m, world.streams.get("placement"))
         robots = [world.add_robot(EPUCK, pose) for pose in poses]
         params = {"speed_fraction": p.speed_fraction, "tumble_rate_hz": p.tumble_rate_hz,

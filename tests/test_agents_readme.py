@@ -1,0 +1,42 @@
+"""agents/README.md's worked example, executed: its controller is registered and run in the avoid scenario."""
+
+import re
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from runs.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def python_blocks(markdown: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", markdown.read_text(), re.S)
+
+
+def test_the_readme_controller_runs_in_the_avoid_scenario(tmp_path, monkeypatch, capsys):
+    controller, registration = python_blocks(ROOT / "agents/README.md")
+    (tmp_path / "spin_example.py").write_text(controller)  # as if it were agents/spin.py
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from agents import CONTROLLERS
+
+    namespace = {"CONTROLLERS": CONTROLLERS}
+    monkeypatch.setitem(CONTROLLERS, "spin", "")  # undone after the test
+    exec(registration.replace("agents.spin", "spin_example"), namespace)
+    assert CONTROLLERS["spin"] == "spin_example:SpinAgent"
+    out = tmp_path / "spin"
+    assert main(["run", str(ROOT / "runs/experiments/avoid.toml"), "--out", str(out), "--runs", "1", "--quiet",
+                 "--set", "params.controller=spin", "--set", "duration_s=20"]) == 0
+    robots = pd.read_csv(out / "robots.csv")
+    assert (pd.read_csv(out / "runs.csv").status == "ok").all() and (robots.distance_m > 0.2).all()
+    assert robots.wall_collisions.sum() + robots.robot_collisions.sum() < len(robots) * 5  # it turns away
+    sys.modules.pop("spin_example", None)
+
+
+def test_an_unregistered_controller_is_a_one_line_error(tmp_path, capsys):
+    assert main(["run", str(ROOT / "runs/experiments/avoid.toml"), "--out", str(tmp_path / "x"),
+                 "--set", "params.controller=nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: params.controller: unknown controller 'nope'; registered: avoid, beacon")
+    assert not (tmp_path / "x").exists()
