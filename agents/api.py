@@ -136,6 +136,21 @@ class AgentInfo:
     """The largest ``TxFrame.payload`` the robot's radio sends; None: the robot has no radio."""
 
 
+def controller_params(controller: str, defaults: dict[str, Any], params: dict[str, Any],
+                      required: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``defaults`` updated with ``params`` (``AgentInfo.params``). A key that is neither a default nor
+    ``required`` is an error naming it, and so is a missing required key: a typo must not fall back to the
+    default in silence."""
+    unknown = sorted(set(params) - set(defaults) - set(required))
+    if unknown:
+        raise ValueError(f"{controller}: unknown parameter(s) {', '.join(unknown)}; known: "
+                         + ", ".join(sorted({*defaults, *required})))
+    missing = [k for k in required if k not in params]
+    if missing:
+        raise ValueError(f"{controller}: missing parameter(s) {', '.join(missing)}")
+    return {**defaults, **params}
+
+
 @runtime_checkable
 class Agent(Protocol):
     """``reset`` and ``step``; and, where a scenario's metrics need what the controller knows (its

@@ -46,7 +46,7 @@ import math
 
 import numpy as np
 
-from agents.api import Action, AgentInfo, Observation, TxFrame
+from agents.api import Action, AgentInfo, Observation, TxFrame, controller_params
 from agents.box_wire import ACTIVE, INACTIVE, PUSHING, WAITING, ObserverPacket, StatusPacket
 from agents.camera_detector import red_mask
 
@@ -82,10 +82,11 @@ def red_runs(image: np.ndarray, min_px: int) -> tuple[float, int] | None:
 class BoxPusherAgent:
     def reset(self, info: AgentInfo) -> None:
         self.id, self.spec, self.rng = info.robot_id, info.platform, info.rng
-        self.p = {**DEFAULTS, **info.params}
-        self.me = int(self.p.get("observer_index", 0))
+        self.p = controller_params("box_pusher", {**DEFAULTS, "observer_index": 0, "peer_id": 1 - self.id},
+                                   info.params)
+        self.me = int(self.p["observer_index"])
         """My top marker's index in the Observer's robot list."""
-        self.peer = int(self.p.get("peer_id", 1 - self.id))
+        self.peer = int(self.p["peer_id"])
         self.state, self.entered, self.phase, self.phase_t = SEARCH, 0.0, "turn", 0.0
         self.status, self.peer_status, self.sequence = INACTIVE, INACTIVE, 0
         self.latest: ObserverPacket | None = None

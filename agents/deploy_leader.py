@@ -47,7 +47,7 @@ import math
 
 import numpy as np
 
-from agents.api import Action, AgentInfo, Observation, TxFrame
+from agents.api import Action, AgentInfo, Observation, TxFrame, controller_params
 from agents.deploy_wire import ACK, ADP, CMD, LDN, RTW, SDN, SNDR, START, Message, ack, incoming
 from agents.planner import GridMap
 from agents.scan_match import match, predicted_ranges
@@ -63,11 +63,12 @@ DEFAULTS = {
 
 class DeployLeaderAgent:
     def reset(self, info: AgentInfo) -> None:
-        p = self.p = {**DEFAULTS, **info.params}
+        p = self.p = controller_params("deploy_leader", {**DEFAULTS, "inflate_m": 0.35}, info.params,
+                                       required=("walls", "bounds_m", "home", "team"))
         self.id, self.spec = info.robot_id, info.platform
         self.walls = np.array([[*a, *b] for a, b in p["walls"]], float)
         self.grid = GridMap([tuple(map(tuple, w)) for w in p["walls"]], tuple(p["bounds_m"]),
-                            inflate_m=float(p.get("inflate_m", 0.35)))
+                            inflate_m=float(p["inflate_m"]))
         self.home = tuple(p["home"])
         self.pose = tuple(p["home"])
         self.team = [dict(member) for member in p["team"]]  # {"id", "target", "assist"}

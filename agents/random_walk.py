@@ -32,6 +32,7 @@ from agents.api import (
     PopulationObservation,
     RxBatch,
     TxFrame,
+    controller_params,
 )
 
 BEACON = struct.Struct("<HHii")  # robot id, sequence number, left and right encoder counts
@@ -48,7 +49,9 @@ class RandomWalkParams:
 
     @classmethod
     def of(cls, params: dict) -> RandomWalkParams:
-        return cls(**{k: v for k, v in params.items() if k in cls.__dataclass_fields__})
+        """From ``AgentInfo.params``; an unknown key is an error (a typo would fall back to a default)."""
+        return cls(**controller_params("random_walk", {k: f.default for k, f in cls.__dataclass_fields__.items()},
+                                       params))
 
 
 def front_sensors(spec: PlatformSpec, half_angle_rad: float) -> tuple[list[int], list[int]]:

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from runs.cli import main
 
@@ -40,3 +41,15 @@ def test_an_unregistered_controller_is_a_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: params.controller: unknown controller 'nope'; registered: avoid, beacon")
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("controller", ["box_pusher", "deploy_simple", "random_walk", "deploy_leader"])
+def test_a_controller_refuses_a_parameter_it_does_not_know(controller):
+    """A typo in a controller's params is an error naming it, not a silent default."""
+    from agents import load_controller
+    from agents.api import AgentInfo
+    from testbed.platforms import EPUCK
+
+    agent = load_controller(controller)
+    with pytest.raises(ValueError, match=f"{controller}: unknown parameter.*folow_m"):
+        agent.reset(AgentInfo(robot_id=0, platform=EPUCK.spec, control_period_s=0.1, params={"folow_m": 1.0}))
