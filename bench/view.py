@@ -9,7 +9,10 @@ for, received over the WebSocket and drawn in one canvas pass). Headless
 Chromium renders on the CPU here (no GPU), so a desktop browser draws at
 least as fast.
 
-Usage: python bench/view.py [--robots 10 1000] [--seconds 5]
+With ``--no-messages`` the runs record no message log: robots only. The
+radio lines are what costs (at most 500 a state, each stroked on its own).
+
+Usage: python bench/view.py [--robots 10 1000] [--seconds 5] [--no-messages]
 Final line: fps_<N>=... for each N.
 """
 
@@ -38,7 +41,7 @@ robots = {robots}
 [record]
 trajectories = true
 trajectory_rate_hz = 10.0
-messages = true
+messages = {messages}
 """
 
 
@@ -52,8 +55,9 @@ def fps(browser, folder: Path, seconds: float) -> tuple[float, int]:
         time.sleep(seconds)
         rate = page.evaluate("window.viewFps")
         lines = page.evaluate("window.viewState.radio")
+        draw_ms = page.evaluate("window.viewDrawMs")
         page.close()
-        return rate, lines
+        return rate, lines, draw_ms
     finally:
         server.close()
 
@@ -64,6 +68,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[10, 1000])
     parser.add_argument("--seconds", type=float, default=5.0, help="wall seconds of playing per N")
+    parser.add_argument("--no-messages", action="store_true", help="record no message log: robots only")
     args = parser.parse_args()
     chromium = os.environ.get("TESTBED_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
     results = {}
@@ -71,13 +76,14 @@ def main() -> None:
         browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
         for n in args.robots:
             spec = Path(tmp) / f"scale{n}.toml"
-            spec.write_text(EXPERIMENT.format(duration=args.seconds + 2, robots=n))
+            spec.write_text(EXPERIMENT.format(duration=args.seconds + 2, robots=n,
+                                              messages=str(not args.no_messages).lower()))
             folder = Path(tmp) / f"scale{n}"
             assert testbed(["run", str(spec), "--out", str(folder), "--quiet"]) == 0
-            rate, lines = fps(browser, folder, args.seconds)
+            rate, lines, draw_ms = fps(browser, folder, args.seconds)
             results[n] = rate
-            print(f"{n:>5} robots: {rate:.1f} frames/s in headless Chromium ({lines} radio lines in the last frame)",
-                  flush=True)
+            print(f"{n:>5} robots: {rate:.1f} frames/s in headless Chromium ({lines} radio lines in the last frame; "
+                  f"drawing takes {draw_ms:.1f} ms of each frame, the rest is the state's trip)", flush=True)
         browser.close()
     print(" ".join(f"fps_{n}={rate:.1f}" for n, rate in results.items()))
 

@@ -3,6 +3,7 @@ and a live run. Real servers, real zenoh sessions on loopback."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -148,3 +149,32 @@ def test_a_missing_or_malformed_results_folder_is_a_one_line_error_and_exit_2(tm
     assert main(["view", str(lamp_folder), "--session", "s"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 5 and all(line.startswith("error: ") for line in lines), lines
+
+
+def test_testbed_view_follows_a_session_someone_else_started(browser, tmp_path):
+    """`testbed view --session S --connect ENDPOINT` against an emulator waiting for external agents: the page
+    gets the scene, then states once the agents connect, and the run's end."""
+    import urllib.request
+
+    from tests.test_live import agent_process, start_external
+
+    spec = spec_file(tmp_path, duration=3.0, robots=2)
+    port, session, view_port = free_port(), "view" + os.urandom(4).hex(), free_port()
+    thread, result = start_external(tmp_path, spec, session, port, mode="realtime", factor=3.0)
+    viewer = subprocess.Popen([sys.executable, "-m", "runs.cli", "view", "--session", session, "--connect",
+                               f"tcp/127.0.0.1:{port}", "--port", str(view_port)], cwd=ROOT, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    agents = []
+    try:
+        assert "view at" in viewer.stdout.readline()
+        scene = json.loads(urllib.request.urlopen(f"http://127.0.0.1:{view_port}/scene", timeout=10).read())
+        assert scene["live"] and scene["scenario"] == "avoid"
+        page = browser.new_page()
+        page.goto(f"http://127.0.0.1:{view_port}/")
+        agents = [agent_process(r, session, port) for r in range(2)]
+        page.wait_for_function("window.viewState !== null && window.viewState.robots.length === 2", timeout=60000)
+        page.wait_for_function("window.viewEnded !== undefined", timeout=60000)
+        thread.join(timeout=60)
+        assert result["live"].summary_status == "ok"
+    finally:
+        stop([viewer, *agents])

@@ -24,8 +24,9 @@ from runs.view.scene import scene_of
 
 RADIO_LINE_S = 0.3
 """How long a frame's line stays on the page, in simulated seconds."""
-RADIO_LINES_MAX = 2000
-"""At most this many lines in one state (the newest): a storm of frames stays drawable."""
+RADIO_LINES_MAX = 500
+"""At most this many lines in one state (the newest): a storm of frames stays drawable (bench/view.py: with
+2,000 lines a 1,000-robot replay fell to 6-26 frames/s in headless Chromium, from 60 without)."""
 
 
 class Replay:
@@ -47,6 +48,10 @@ class Replay:
         self.scene["duration_s"] = float(self.times[-1])
         self.messages = self._messages(results / "messages" / f"{run_id}.csv.gz")
         self.scene["has_radio"] = self.messages is not None
+        if self.messages is not None:  # as arrays: a state takes a slice of them, at the page's frame rate
+            m = self.messages
+            self._radio = (m["t_s"].to_numpy(float), m["source"].to_numpy(int), m["receiver"].to_numpy(int),
+                           m["fate"].to_numpy(object))
 
     @staticmethod
     def _messages(path: Path) -> pd.DataFrame | None:
@@ -75,11 +80,12 @@ class Replay:
                                                                                            strict=True)]
         state: dict[str, Any] = {"t_s": t, "rtf": None, "robots": robots, "movables": []}
         if self.messages is not None:
-            times = self.messages["t_s"].to_numpy()
+            times, sources, receivers, fates = self._radio
             lo, hi = np.searchsorted(times, t - RADIO_LINE_S, "right"), np.searchsorted(times, t, "right")
-            recent = self.messages.iloc[max(lo, hi - RADIO_LINES_MAX):hi]
-            state["radio"] = [[int(s), int(r), f, round(t - ts, 4)] for ts, s, r, f in zip(
-                recent["t_s"], recent["source"], recent["receiver"], recent["fate"], strict=True)]
+            recent = slice(max(lo, hi - RADIO_LINES_MAX), hi)
+            ages = np.round(t - times[recent], 4)
+            state["radio"] = [list(line) for line in zip(sources[recent].tolist(), receivers[recent].tolist(),
+                                                          fates[recent].tolist(), ages.tolist(), strict=True)]
         return state
 
     def robot_details(self, robot: int, t_s: float) -> dict[str, Any]:

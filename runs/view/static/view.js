@@ -118,32 +118,43 @@ function polygon(points, fill, stroke) {
 }
 
 function drawRadio() {
+  // each line its own short path: Chromium's software rasterizer strokes many one-segment paths faster than
+  // one path of thousands of segments (bench/view.py measured 18 against 6 frames/s with 2,000 lines)
+  ctx.lineWidth = 1.5;
   for (const [source, receiver, fate, age] of state.radio || []) {
     const a = position(source), b = position(receiver);
     if (!a || !b) continue;
     ctx.globalAlpha = Math.max(0.1, 1 - age / LINE_S);
-    ctx.strokeStyle = FATE_COLOURS[fate] || "#000"; ctx.lineWidth = 1.5;
+    ctx.strokeStyle = FATE_COLOURS[fate] || "#000";
     ctx.beginPath(); ctx.moveTo(px(a[0]), py(a[1])); ctx.lineTo(px(b[0]), py(b[1])); ctx.stroke();
   }
   ctx.globalAlpha = 1;
 }
 
 function drawRobots() {
+  // one path per fill colour, one for the outlines, one for the LED rings and one for the headings
   const r = Math.max(2, scene.robot_radius_m * view.scale), many = state.robots.length > 200;
-  ctx.lineWidth = 1;
+  const fills = new Map(), outline = new Path2D(), leds = new Path2D(), headings = new Path2D();
   for (const [id, x, y, h, led, alive] of state.robots) {
-    const cx = px(x), cy = py(y);
-    ctx.beginPath(); ctx.arc(cx, cy, r, 0, 2 * Math.PI);
-    ctx.fillStyle = alive ? ROBOT_COLOURS[id % 10] : "#bbb"; ctx.fill();
-    ctx.strokeStyle = led ? "#ffd400" : "#222"; ctx.lineWidth = led ? 3 : 1; ctx.stroke();
-    ctx.strokeStyle = "#000"; ctx.lineWidth = 1;
-    ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(cx + r * Math.cos(h), cy - r * Math.sin(h)); ctx.stroke();
-    if (!many && r > 6) {
-      ctx.fillStyle = "#fff"; ctx.font = `bold ${Math.min(12, r)}px sans-serif`; ctx.textAlign = "center";
-      ctx.fillText(String(id), cx, cy + Math.min(12, r) / 3); ctx.textAlign = "start";
-    }
-    if (id === hovered) { ctx.strokeStyle = "#000"; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(cx, cy, r + 4, 0, 2 * Math.PI); ctx.stroke(); }
+    const cx = px(x), cy = py(y), colour = alive ? ROBOT_COLOURS[id % 10] : "#bbb";
+    if (!fills.has(colour)) fills.set(colour, new Path2D());
+    const disc = new Path2D();
+    disc.arc(cx, cy, r, 0, 2 * Math.PI);
+    fills.get(colour).addPath(disc);
+    (led ? leds : outline).addPath(disc);
+    headings.moveTo(cx, cy); headings.lineTo(cx + r * Math.cos(h), cy - r * Math.sin(h));
   }
+  for (const [colour, path] of fills) { ctx.fillStyle = colour; ctx.fill(path); }
+  ctx.strokeStyle = "#222"; ctx.lineWidth = 1; ctx.stroke(outline);
+  ctx.strokeStyle = "#ffd400"; ctx.lineWidth = 3; ctx.stroke(leds);
+  ctx.strokeStyle = "#000"; ctx.lineWidth = 1; ctx.stroke(headings);
+  if (!many && r > 6) {
+    ctx.fillStyle = "#fff"; ctx.font = `bold ${Math.min(12, r)}px sans-serif`; ctx.textAlign = "center";
+    for (const [id, x, y] of state.robots) ctx.fillText(String(id), px(x), py(y) + Math.min(12, r) / 3);
+    ctx.textAlign = "start";
+  }
+  const mark = hovered !== null && state.byId[hovered];
+  if (mark) { ctx.strokeStyle = "#000"; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(px(mark[1]), py(mark[2]), r + 4, 0, 2 * Math.PI); ctx.stroke(); }
   ctx.strokeStyle = "#e4007c"; ctx.lineWidth = 2;
   for (const [, fx, fy] of state.fixes || []) {
     const cx = px(fx), cy = py(fy);
@@ -153,6 +164,7 @@ function drawRobots() {
 
 function draw() {
   if (!scene || !state) return;
+  const began = performance.now();
   state.byId = {};
   for (const r of state.robots) state.byId[r[0]] = r;
   ctx.clearRect(0, 0, canvas.width, canvas.height);
@@ -166,6 +178,7 @@ function draw() {
                       radio: (state.radio || []).length, px_per_m: view.scale};
   frames += 1;
   const now = performance.now();
+  window.viewDrawMs = 0.9 * (window.viewDrawMs || now - began) + 0.1 * (now - began);  // for bench/view.py
   if (now - fpsSince > 1000) { window.viewFps = frames * 1000 / (now - fpsSince); frames = 0; fpsSince = now; }
 }
 
