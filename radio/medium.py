@@ -160,11 +160,11 @@ class Medium:
         self._grid: tuple[np.ndarray, CellGrid] | None = None
         self._max_range: tuple[int, float] = (0, 0.0)  # (nodes, the largest cutoff range among them)
         self.grid_min_nodes: int | None = GRID_MIN_NODES
+        """From this many nodes, the receivers in range come from a cell grid (``radio.neighbours``) instead
+        of a scan of every node (None: always the scan); the same rows either way."""
         self._air = AirNear()
         self._travel_m = 0.0
         self._tracked = True  # every position so far came from the table (so _travel_m bounds every move)
-        """From this many nodes, the receivers in range come from a cell grid (``radio.neighbours``) instead
-        of a scan of every node (None: always the scan); the same rows either way."""
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]], tx_power_dbm: float,
                  in_table: bool = False, tx_gain_db: float = 0.0, rx_gain_db: float = 0.0) -> None:

@@ -73,11 +73,16 @@ def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Sequence[Any]])
     atomic_write(path, csv_bytes(columns, rows))
 
 
-def write_csv_gz(path: Path, columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
+def csv_gz_bytes(columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> bytes:
+    """A gzipped CSV, the same bytes for the same rows (no timestamp in the header)."""
     buf = io.BytesIO()
     with gzip.GzipFile(filename="", mode="wb", fileobj=buf, mtime=0) as gz:
         gz.write(csv_bytes(columns, rows))
-    atomic_write(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def write_csv_gz(path: Path, columns: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:
+    atomic_write(path, csv_gz_bytes(columns, rows))
 
 
 def write_json(path: Path, obj: Any, sort_keys: bool = True) -> None:

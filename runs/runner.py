@@ -41,6 +41,7 @@ from runs.results import (
 )
 from runs.scenarios import RunResult, get_scenario
 from runs.spec import ExperimentSpec, RunSpec, SpecError, expand, sample
+from runs.watch import Watch
 from testbed.recording import TRAJECTORY_COLUMNS
 
 PROGRESS = ".progress"
@@ -65,7 +66,10 @@ class Summary:
 def execute(run: RunSpec) -> tuple[RunSpec, RunResult]:
     """Run one run; an exception becomes an ``error`` result carrying its traceback."""
     try:
-        return run, get_scenario(run.scenario).run(run)
+        with Watch(run) as watch:  # LED states and tracker fixes, when the run records them
+            result = get_scenario(run.scenario).run(run)
+        result.files.update(watch.files())
+        return run, result
     except Exception:
         return run, RunResult(status="error", metrics={}, robots=[], extra={"traceback": traceback.format_exc()})
 

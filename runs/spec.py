@@ -44,6 +44,10 @@ class RecordSpec(Strict):
     trajectory_rate_hz: float = Field(10.0, gt=0, le=1000)
     messages: bool = False
     """Write messages/<run>.csv.gz (every radio frame's fate) where the scenario has a radio."""
+    leds: bool | None = None
+    """Write leds/<run>.csv.gz: each robot's LED state (1: any LED on) at ``trajectory_rate_hz`` (None: off)."""
+    fixes: bool | None = None
+    """Write fixes/<run>.csv.gz: every tracker frame's fixes, where the scenario has a tracker (None: off)."""
 
 
 class ExperimentSpec(Strict):

@@ -178,3 +178,56 @@ def test_testbed_view_follows_a_session_someone_else_started(browser, tmp_path):
         assert result["live"].summary_status == "ok"
     finally:
         stop([viewer, *agents])
+
+
+BLINKER = '''
+from agents.api import Action
+
+
+class BlinkAgent:
+    """Turns in place with its LEDs on every other second: something for the recording to see."""
+
+    def reset(self, info):
+        self.speed = 0.3 * info.platform.max_wheel_speed_rad_s
+
+    def step(self, obs):
+        on = int(obs.t_s) % 2
+        return Action(wheels=(self.speed, -self.speed), leds=(on,) * 8)
+'''
+
+
+def test_recorded_leds_and_fixes_are_replayed_and_watching_changes_nothing(browser, tmp_path, monkeypatch):
+    """record.leds and record.fixes write what the scenario does not return; the rows and trajectories are
+    the same with them on; the page shows the recorded LED states and fixes."""
+    from agents import CONTROLLERS
+
+    (tmp_path / "blink_example.py").write_text(BLINKER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(CONTROLLERS, "blink", "blink_example:BlinkAgent")
+    avoid = ROOT / "runs/experiments/avoid.toml"
+    common = ["--runs", "1", "--quiet", "--jobs", "1", "--set", "params.controller=blink", "--set", "duration_s=6"]
+    assert main(["run", str(avoid), "--out", str(tmp_path / "plain"), *common]) == 0
+    assert main(["run", str(avoid), "--out", str(tmp_path / "leds"), *common, "--set", "record.leds=true"]) == 0
+    for name in ("runs.csv", "robots.csv", "trajectories/0000.csv.gz"):
+        assert (tmp_path / "plain" / name).read_bytes() == (tmp_path / "leds" / name).read_bytes(), name
+    leds = pd.read_csv(tmp_path / "leds/leds/0000.csv.gz")
+    assert set(leds.led) == {0, 1} and len(leds) == len(pd.read_csv(tmp_path / "leds/trajectories/0000.csv.gz"))
+    lamp = tmp_path / "lamp"
+    assert main(["run", str(ROOT / "runs/experiments/lamp_small.toml"), "--runs", "1", "--out", str(lamp), "--quiet",
+                 "--set", "record.fixes=true", "--set", "params.radio_profile=generic"]) == 0
+    fixes = pd.read_csv(lamp / "fixes/0000.csv.gz")
+    assert fixes.frame.nunique() > 100 and set(fixes.robot) <= set(range(10))
+    for folder, t_s, check in ((tmp_path / "leds", 3.5, "led"), (lamp, 20.0, "fixes")):
+        server = ViewServer(Replay(folder, "0000"), live=False)
+        try:
+            page, errors = open_page(browser, server.url)
+            state = seek(page, t_s)
+            if check == "led":
+                assert {r["led"] for r in state["robots"]} == {1}  # at 3.5 s every LED is on
+                assert {r["led"] for r in seek(page, 2.5)["robots"]} == {0}
+            else:
+                assert state["fixes"] >= 8
+                assert "tracker fix" in page.inner_text("#legend")
+            assert not errors
+        finally:
+            server.close()

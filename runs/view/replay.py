@@ -4,9 +4,10 @@ Poses come from the run's trajectory samples (``record.trajectories``),
 linearly interpolated between two samples (heading the short way round), so
 at a sample's time they are the recorded poses. Radio frames come from its
 message log (``record.messages``), if recorded: each frame's fate at each
-receiver is drawn for ``RADIO_LINE_S`` after it. Not recorded, so not
-replayed: LED states, tracker fixes and movable objects' motion (drawn where
-they start).
+receiver is drawn for ``RADIO_LINE_S`` after it. LED states (``record.leds``)
+and tracker fixes (``record.fixes``) are shown as last recorded at or before
+the time asked. Not recorded, so not replayed: movable objects' motion (drawn
+where they start).
 """
 
 from __future__ import annotations
@@ -48,10 +49,23 @@ class Replay:
         self.scene["duration_s"] = float(self.times[-1])
         self.messages = self._messages(results / "messages" / f"{run_id}.csv.gz")
         self.scene["has_radio"] = self.messages is not None
+        self.leds = self._table(results / "leds" / f"{run_id}.csv.gz", ["t_s", "robot", "led"])
+        self.fixes = self._table(results / "fixes" / f"{run_id}.csv.gz", ["t_s", "robot", "x_m", "y_m"])
+        self.scene["has_fixes"] = self.fixes is not None
         if self.messages is not None:  # as arrays: a state takes a slice of them, at the page's frame rate
             m = self.messages
             self._radio = (m["t_s"].to_numpy(float), m["source"].to_numpy(int), m["receiver"].to_numpy(int),
                            m["fate"].to_numpy(object))
+
+    @staticmethod
+    def _table(path: Path, columns: list[str]) -> pd.DataFrame | None:
+        """A recording sorted by time (None: not recorded)."""
+        if not path.exists():
+            return None
+        try:
+            return pd.read_csv(path, usecols=columns).sort_values("t_s", kind="stable").reset_index(drop=True)
+        except (ValueError, KeyError) as e:
+            raise SpecError("--run", f"{path.parent.name}/{path.name} is malformed: {e}") from None
 
     @staticmethod
     def _messages(path: Path) -> pd.DataFrame | None:
@@ -76,9 +90,16 @@ class Replay:
             poses = np.column_stack([a[:, :2] + w * (b[:, :2] - a[:, :2]), a[:, 2] + w * turn])
         else:
             poses = a
-        robots = [[int(r), float(x), float(y), float(h), None, 1] for r, (x, y, h) in zip(self.robots, poses,
-                                                                                           strict=True)]
+        leds = self._leds_at(t)
+        robots = [[int(r), float(x), float(y), float(h), leds.get(int(r)), 1]
+                  for r, (x, y, h) in zip(self.robots, poses, strict=True)]
         state: dict[str, Any] = {"t_s": t, "rtf": None, "robots": robots, "movables": []}
+        if self.fixes is not None:  # the last tracker frame at or before t
+            times = self.fixes["t_s"].to_numpy()
+            k = int(np.searchsorted(times, t, "right"))
+            frame = self.fixes[self.fixes["t_s"] == times[k - 1]] if k else self.fixes.iloc[:0]
+            state["fixes"] = [[int(r), float(x), float(y)] for r, x, y in zip(frame["robot"], frame["x_m"],
+                                                                               frame["y_m"], strict=True)]
         if self.messages is not None:
             times, sources, receivers, fates = self._radio
             lo, hi = np.searchsorted(times, t - RADIO_LINE_S, "right"), np.searchsorted(times, t, "right")
@@ -87,6 +108,17 @@ class Replay:
             state["radio"] = [list(line) for line in zip(sources[recent].tolist(), receivers[recent].tolist(),
                                                           fates[recent].tolist(), ages.tolist(), strict=True)]
         return state
+
+    def _leds_at(self, t_s: float) -> dict[int, int]:
+        """Each robot's LED state as last recorded at or before ``t_s`` (empty: not recorded)."""
+        if self.leds is None:
+            return {}
+        times = self.leds["t_s"].to_numpy()
+        k = int(np.searchsorted(times, t_s, "right"))
+        if not k:
+            return {}
+        sample = self.leds[self.leds["t_s"] == times[k - 1]]
+        return dict(zip(sample["robot"].astype(int).tolist(), sample["led"].astype(int).tolist(), strict=True))
 
     def robot_details(self, robot: int, t_s: float) -> dict[str, Any]:
         """Hover details: the pose now and, with a message log, the robot's reception so far."""

@@ -174,8 +174,8 @@ function draw() {
   const rtf = state.rtf == null ? "" : `, ${state.rtf.toFixed(1)}x real time`;
   document.getElementById("clock").textContent = `t = ${state.t_s.toFixed(2)} s${rtf}`;
   if (!scene.live && document.activeElement !== seek) seek.value = state.t_s;
-  window.viewState = {t_s: state.t_s, robots: state.robots.map((q) => ({id: q[0], x_m: q[1], y_m: q[2], heading_rad: q[3]})),
-                      radio: (state.radio || []).length, px_per_m: view.scale};
+  window.viewState = {t_s: state.t_s, robots: state.robots.map((q) => ({id: q[0], x_m: q[1], y_m: q[2], heading_rad: q[3], led: q[4]})),
+                      radio: (state.radio || []).length, fixes: (state.fixes || []).length, px_per_m: view.scale};
   frames += 1;
   const now = performance.now();
   window.viewDrawMs = 0.9 * (window.viewDrawMs || now - began) + 0.1 * (now - began);  // for bench/view.py
@@ -231,7 +231,7 @@ function legend() {
   keys.push(`<div class="key"><span class="dot" style="background:#bbb"></span>robot stopped (dead or lost)</div>`);
   scene.targets.forEach((group, k) => keys.push(`<div class="key"><span class="dot" style="border-style:${k ? "dotted" : "dashed"}"></span>${group.label} (shaded: filled)</div>`));
   if (Object.keys(scene.nodes).length) keys.push(`<div class="key"><span class="dot" style="border-radius:0;background:#222"></span>fixed radio node</div>`);
-  if (scene.live) keys.push(`<div class="key"><span style="color:#e4007c;font-weight:bold">x</span>tracker fix</div>`);
+  if (scene.live || scene.has_fixes) keys.push(`<div class="key"><span style="color:#e4007c;font-weight:bold">x</span>tracker fix</div>`);
   if (scene.live || scene.has_radio) {
     for (const fate of scene.fates) keys.push(`<div class="key"><span class="swatch" style="background:${FATE_COLOURS[fate]}"></span>frame: ${fate}</div>`);
   }
