@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from tracker.labels import to_robot_frame
+from testbed.geometry import to_robot_frame
 
 FLOOR_BGR = (150, 150, 150)
 WALL_BGR = (225, 225, 225)

@@ -10,8 +10,9 @@ import pytest
 
 from agents.camera_detector import CameraModel, detect
 from runs.cli import main
+from runs.scenarios.perception_labels import LabelConfig, label, nearest_records, visible
+from testbed.geometry import to_robot_frame
 from testbed.onboard_camera import OnboardCamera, render
-from tracker.labels import LabelConfig, label, nearest_records, to_robot_frame, visible
 
 NO_OFFSET = LabelConfig(camera_offset_m=0.0)
 WALLS = (((0, 0), (4, 0)), ((4, 0), (4, 3)), ((4, 3), (0, 3)), ((0, 3), (0, 0)))

@@ -7,11 +7,11 @@ controller prevented collisions with other robots and the arena walls"):
 a loop function, not the robots' own controllers, as in the paper. Each
 robot's camera captures 640 x 480 at 30 fps from its own phase, and every
 ``save_every``-th frame is stored with its timestamp; the MoCap records every
-robot's pose at 100 Hz. The labelling pipeline (``tracker.labels``) then
+robot's pose at 100 Hz. The labelling pipeline (``runs.scenarios.perception_labels``) then
 pairs, transforms, filters and sorts, and the run writes a dataset folder:
 
     datasets/<run>/images/r<robot>_<frame>.jpg
-    datasets/<run>/labels.csv     one row per kept frame (tracker.labels.label_columns)
+    datasets/<run>/labels.csv     one row per kept frame (runs.scenarios.perception_labels.label_columns)
     datasets/<run>/stats.json     frames, kept, label counts, distance histogram (0.25 m bins)
 
 Modelled imperfections, each a parameter: camera timestamp jitter
@@ -34,13 +34,13 @@ from pydantic import Field
 from runs.results import csv_bytes
 from runs.scenarios.base import RunResult
 from runs.scenarios.columns import METRIC, ROBOT, pick
+from runs.scenarios.perception_labels import LabelConfig, label, label_columns, nearest_records
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
 from testbed.onboard_camera import OnboardCamera, render
 from testbed.placement import capacity, random_poses
 from testbed.platforms import OSOYOO
 from testbed.world import World
-from tracker.labels import LabelConfig, label, label_columns, nearest_records
 from tracker.model import AnalyticTracker, AnalyticTrackerParams
 
 ROBOT_HEIGHT_M = 0.15
@@ -142,7 +142,8 @@ class AutoPercepScenario:
         "datasets/RUN/images/rROBOT_FRAME.jpg": "The stored camera frames",
         "datasets/RUN/labels.csv": "One row per kept frame: image, robot, camera and MoCap times, their "
                                    "mismatch (ms), the number visible, and per neighbour slot its id, position in the "
-                                   "camera's frame and whether the slot is filled (tracker.labels.label_columns)",
+                                   "camera's frame and whether the slot is filled "
+                                   "(runs.scenarios.perception_labels.label_columns)",
         "datasets/RUN/stats.json": "Frames, kept, label counts and a distance histogram (0.25 m bins)"}
 
     def arena(self, p: AutoPercepParams) -> Arena:

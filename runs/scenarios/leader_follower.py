@@ -27,11 +27,11 @@ from runs.scenarios.base import RunResult, make_agent
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
+from testbed.geometry import to_robot_frame
 from testbed.onboard_camera import OnboardCamera, render
 from testbed.platforms import OSOYOO
 from testbed.recording import TrajectoryRecorder
 from testbed.world import World
-from tracker.labels import to_robot_frame
 
 
 class LeaderFollowerParams(Strict):

@@ -13,14 +13,17 @@
    (4).
 
 Pure numpy over recorded data: it labels simulated or real recordings alike.
+It is the scenario's (``runs.scenarios.autopercep``) analysis, not tracker
+code, so it lives beside it.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from testbed.geometry import to_robot_frame
 
 
 @dataclass(frozen=True)
@@ -42,15 +45,6 @@ def nearest_records(frame_times_s: np.ndarray, record_times_s: np.ndarray) -> tu
     take_left = np.abs(frame_times_s - record_times_s[left]) <= np.abs(record_times_s[right] - frame_times_s)
     index = np.where(take_left, left, right)
     return index, np.abs(frame_times_s - record_times_s[index])
-
-
-def to_robot_frame(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(N, 2) positions of ``points`` (N, >= 2, world) in the frame of ``pose`` (x, y, heading)."""
-    x, y, heading = (float(v) for v in pose)
-    points = np.atleast_2d(np.asarray(points, float))
-    dx, dy = points[:, 0] - x, points[:, 1] - y
-    c, s = math.cos(heading), math.sin(heading)
-    return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
 
 
 def visible(relative: np.ndarray, config: LabelConfig) -> np.ndarray:
