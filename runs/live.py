@@ -59,6 +59,15 @@ from agents.wire import (
     platform_to_dict,
 )
 from runs.results import write_json
+from runs.runner import assemble, execute, prepare, save_run
+from runs.scenarios.base import AGENT_FACTORY
+from runs.view.live_source import LiveSource
+from runs.view.replay import RADIO_LINE_S, RADIO_LINES_MAX
+from runs.view.scene import arena_json, scene_of, world_state
+from runs.view.server import ViewServer
+from testbed.tracking import FRAME_LISTENERS
+from testbed.world import WORLD_LISTENERS
+from tracker.swistrack import SwisTrackServer
 
 CLOCK_PERIOD_S = 0.1
 """Simulated seconds between messages on tb/S/clock."""
@@ -213,8 +222,6 @@ class LiveHub:
     def watch(self, world: Any) -> None:
         """Publish ``world``'s state on tb/S/world every VIEW_PERIOD_S simulated (a ``WORLD_LISTENERS``
         entry: the newest world is the run's, a scenario's earlier ones are left alone)."""
-        from runs.view.scene import arena_json
-
         self.world = world
         if self.scene is not None:  # the arena the run is in (a scenario may build it only now)
             self.scene = {**self.scene, "arena": arena_json(world.arena), "version": self.scene["version"] + 1}
@@ -222,8 +229,6 @@ class LiveHub:
 
     def publish_world(self, world: Any) -> None:
         """One world state for viewers, unless one went out less than 1 / VIEW_MAX_HZ wall seconds ago."""
-        from runs.view.scene import world_state
-
         wall, sim = time.monotonic(), world.env.now
         last_wall, last_sim = self._view_last
         if world is not self.world or (last_wall and wall - last_wall < 1.0 / VIEW_MAX_HZ):
@@ -458,8 +463,6 @@ class LiveHub:
 def recent_radio_lines(messages: list[tuple], now_s: float) -> list[list]:
     """The data frames of a network's message log (``radio.network.MESSAGE_COLUMNS``) that reached a receiver
     in the last RADIO_LINE_S: [source, receiver, fate, age_s], newest last, at most RADIO_LINES_MAX."""
-    from runs.view.replay import RADIO_LINE_S, RADIO_LINES_MAX
-
     lines = []
     for t_s, _, _, kind, source, _, receiver, _, fate, *_ in reversed(messages):
         if now_s - t_s > RADIO_LINE_S or len(lines) >= RADIO_LINES_MAX:
@@ -539,9 +542,6 @@ VIEW_LINGER_S = 1.0
 
 def start_viewer(session_id: str, connect: str, port: int) -> tuple[Any, Any]:
     """A page that follows this run (``testbed live --view``): a ``LiveSource`` and its ``ViewServer``."""
-    from runs.view.live_source import LiveSource
-    from runs.view.server import ViewServer
-
     source = LiveSource(session_id, connect)
     try:
         server = ViewServer(source, True, "127.0.0.1", port)
@@ -570,14 +570,10 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     """Run one run with every agent in its own process; write the results folder as ``testbed run`` would.
 
     ``view_port``: also serve a page that follows the run (``runs.view``) on loopback, 0 for any free port."""
-    from runs.runner import assemble, execute, prepare, save_run
-    from runs.scenarios.base import AGENT_FACTORY
 
     connect = listen
     hub = LiveHub(listen, session_id=session_id, deadline_s=deadline_s, startup_timeout_s=startup_timeout_s,
                   user=user, password=password, config_file=config_file, mode=mode, factor=factor)
-    from runs.view.scene import scene_of
-
     hub.scene = scene_of(run, f"live session {hub.session_id}: {run.scenario}, run {run.run_id} (seed {run.seed})")
     if on_hub is not None:
         on_hub(hub)
@@ -597,10 +593,6 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
             if user is not None:
                 print(f"  (each with {PASSWORD_VARIABLE} set to the password, or --password)", flush=True)
     hub.on_ready = ready
-    from testbed.tracking import FRAME_LISTENERS
-    from testbed.world import WORLD_LISTENERS
-    from tracker.swistrack import SwisTrackServer
-
     swistrack = SwisTrackServer(port=swistrack_port) if swistrack_port is not None else None
     listeners = (hub.publish_frame, *((swistrack.publish,) if swistrack else ()))
     token, frames_token = AGENT_FACTORY.set(hub.factory), FRAME_LISTENERS.set(listeners)
