@@ -25,7 +25,8 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirna
 
 from runs.live import LiveHub, run_live  # noqa: E402
 from runs.runner import execute  # noqa: E402
-from runs.spec import ExperimentSpec, expand  # noqa: E402
+from runs.scenarios import expand  # noqa: E402
+from runs.spec import ExperimentSpec  # noqa: E402
 
 
 def free_port() -> int:

@@ -75,7 +75,7 @@ def main() -> None:
 
 
 def spec_runs(spec) -> int:
-    from runs.spec import expand
+    from runs.scenarios import expand
     return len(expand(spec))
 
 

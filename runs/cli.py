@@ -68,8 +68,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_live(args: argparse.Namespace) -> int:
     from runs.live import run_live
-    from runs.scenarios import get_scenario
-    from runs.spec import expand, load_experiment
+    from runs.scenarios import expand, get_scenario
+    from runs.spec import load_experiment
 
     if args.factor <= 0:
         raise SpecError("--factor", "must be positive")

@@ -14,8 +14,8 @@ import numpy as np
 import pandas as pd
 
 from runs.results import atomic_write
-from runs.scenarios import get_scenario
-from runs.spec import ExperimentSpec, RunSpec, SpecError, expand
+from runs.scenarios import expand, get_scenario
+from runs.spec import ExperimentSpec, RunSpec, SpecError
 from testbed.arena import Arena
 from testbed.platforms import PLATFORMS
 

@@ -39,8 +39,8 @@ from runs.results import (
     write_json,
     write_toml,
 )
-from runs.scenarios import RunResult, get_scenario
-from runs.spec import ExperimentSpec, RunSpec, SpecError, expand, sample
+from runs.scenarios import RunResult, expand, get_scenario
+from runs.spec import ExperimentSpec, RunSpec, SpecError, sample
 from runs.watch import Watch
 from testbed.recording import TRAJECTORY_COLUMNS
 

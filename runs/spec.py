@@ -6,7 +6,6 @@ and what is allowed, before anything is written.
 
 from __future__ import annotations
 
-import itertools
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,37 +148,6 @@ def load_experiment(path: Path, overrides: list[str] = (), seed: int | None = No
         return ExperimentSpec(**raw)
     except ValidationError as e:
         raise describe(e, model=ExperimentSpec) from None
-
-
-def expand(spec: ExperimentSpec) -> list[RunSpec]:
-    """All runs of an experiment, validated by the scenario, in a fixed order."""
-    from runs.scenarios import get_scenario
-
-    scenario = get_scenario(spec.scenario)
-    for key, values in spec.grid.items():
-        if key in spec.params:
-            raise SpecError(f"params.{key}", f"is also swept in [grid]; set grid.{key} (a list) instead")
-        if key not in scenario.Params.model_fields:
-            raise SpecError(f"grid.{key}", f"not a parameter of {spec.scenario}; allowed: "
-                            + ", ".join(scenario.Params.model_fields))
-        if not values:
-            raise SpecError(f"grid.{key}", "needs at least one value")
-    keys = list(spec.grid)
-    points = list(itertools.product(*(spec.grid[k] for k in keys)))
-    validated: list[BaseModel] = []
-    for point in points:
-        values = {**spec.params, **dict(zip(keys, point, strict=True))}
-        try:
-            params = scenario.Params(**values)
-        except ValidationError as e:
-            raise describe(e, prefix="params", model=scenario.Params) from None
-        scenario.check(params)
-        validated.append(params)
-    runs = [RunSpec(run_id="", index=0, scenario=spec.scenario, replicate=rep, seed=run_seed(spec.seed, rep),
-                    duration_s=spec.duration_s, params=params, record=spec.record)
-            for params in validated for rep in range(spec.replicates)]
-    runs = [RunSpec(**{**r.__dict__, "run_id": f"{i:04d}", "index": i}) for i, r in enumerate(runs)]
-    return sample(runs, spec.max_runs) if spec.max_runs else runs
 
 
 def sample(runs: list[RunSpec], count: int) -> list[RunSpec]:

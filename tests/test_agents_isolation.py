@@ -64,3 +64,11 @@ def test_a_forbidden_import_is_caught(tmp_path, monkeypatch):
     (tmp_path / "walltest_pkg/__init__.py").write_text("import testbed.world\n")
     monkeypatch.setenv("PYTHONPATH", f"{tmp_path}:{':'.join(sys.path)}")
     assert loaded("walltest_pkg", WALLS[agents]) == ["pymunk", "simpy", "testbed"]
+
+
+def test_the_spec_knows_nothing_of_scenarios():
+    """runs.spec (experiment files) and runs.scenarios (the registry, which expands them) do not import each
+    other in a cycle: the spec is below the scenarios."""
+    code = "import sys, runs.spec; print('runs.scenarios' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() \
+        == "False"

@@ -204,7 +204,8 @@ def test_help_on_every_verb():
 def test_runs_n_samples_across_the_grid_and_a_folder_grows_with_a_larger_n(tmp_path):
     import pandas as pd
 
-    from runs.spec import expand, load_experiment
+    from runs.scenarios import expand
+    from runs.spec import load_experiment
 
     lamp = ROOT / "runs/experiments/lamp.toml"
     eight = expand(load_experiment(lamp, max_runs=8))

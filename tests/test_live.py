@@ -18,7 +18,8 @@ from agents.api import Action, Observation, RxFrame, TxFrame
 from agents.wire import WireError, decode_action, decode_observation, encode_action, encode_observation
 from runs.cli import main
 from runs.live import run_live
-from runs.spec import expand, load_experiment
+from runs.scenarios import expand
+from runs.spec import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 

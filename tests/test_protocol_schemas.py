@@ -21,7 +21,8 @@ from agents.wire import (
     encode_report,
 )
 from runs.live import run_live
-from runs.spec import expand, load_experiment
+from runs.scenarios import expand
+from runs.spec import load_experiment
 from tests.test_live import agent_process, free_port, spec_file, stop
 
 SCHEMAS = Path(__file__).resolve().parents[1] / "docs/schemas"

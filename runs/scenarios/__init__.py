@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import importlib
+import itertools
+
+from pydantic import BaseModel, ValidationError
 
 from runs.scenarios.base import RunResult, Scenario
-from runs.spec import SpecError
+from runs.spec import ExperimentSpec, RunSpec, SpecError, describe, run_seed, sample
 
 SCENARIOS: dict[str, str] = {
     "avoid": "runs.scenarios.avoid:AVOID",
@@ -35,4 +38,34 @@ def get_scenario(name: str) -> Scenario:
         raise SpecError("scenario", f"cannot import {target!r} ({e})") from None
 
 
-__all__ = ["SCENARIOS", "RunResult", "Scenario", "get_scenario"]
+def expand(spec: ExperimentSpec) -> list[RunSpec]:
+    """All runs of an experiment, validated by its scenario, in a fixed order (here, beside the registry:
+    ``runs.spec`` knows nothing of scenarios, so the two do not import each other)."""
+    scenario = get_scenario(spec.scenario)
+    for key, values in spec.grid.items():
+        if key in spec.params:
+            raise SpecError(f"params.{key}", f"is also swept in [grid]; set grid.{key} (a list) instead")
+        if key not in scenario.Params.model_fields:
+            raise SpecError(f"grid.{key}", f"not a parameter of {spec.scenario}; allowed: "
+                            + ", ".join(scenario.Params.model_fields))
+        if not values:
+            raise SpecError(f"grid.{key}", "needs at least one value")
+    keys = list(spec.grid)
+    points = list(itertools.product(*(spec.grid[k] for k in keys)))
+    validated: list[BaseModel] = []
+    for point in points:
+        values = {**spec.params, **dict(zip(keys, point, strict=True))}
+        try:
+            params = scenario.Params(**values)
+        except ValidationError as e:
+            raise describe(e, prefix="params", model=scenario.Params) from None
+        scenario.check(params)
+        validated.append(params)
+    runs = [RunSpec(run_id="", index=0, scenario=spec.scenario, replicate=rep, seed=run_seed(spec.seed, rep),
+                    duration_s=spec.duration_s, params=params, record=spec.record)
+            for params in validated for rep in range(spec.replicates)]
+    runs = [RunSpec(**{**r.__dict__, "run_id": f"{i:04d}", "index": i}) for i, r in enumerate(runs)]
+    return sample(runs, spec.max_runs) if spec.max_runs else runs
+
+
+__all__ = ["SCENARIOS", "RunResult", "Scenario", "expand", "get_scenario"]
