@@ -48,7 +48,7 @@ class Watch:
 
     def _sample(self, world: Any, t_s: float) -> None:
         if world is self._world:
-            self.leds.extend((round(t_s, 6), r.id, int(bool(r.leds and any(r.leds)))) for r in world.robots)
+            self.leds.extend((round(t_s, 6), r.id, int(r.led_on)) for r in world.robots)
 
     def _frame(self, frame: Any) -> None:
         self.fixes.extend((round(frame.t_s, 6), frame.frame_number, int(t.track_id), float(t.x_m), float(t.y_m))

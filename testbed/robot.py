@@ -53,6 +53,11 @@ class Robot:
         p = self.body.position
         return (p.x, p.y, math.remainder(self.body.angle, math.tau))
 
+    @property
+    def led_on(self) -> bool:
+        """Whether any of its LEDs is lit (what a viewer and the LED recording show)."""
+        return bool(self.leds and any(self.leds))
+
     def observe(self, t_s: float, tick: int, rx: tuple[RxFrame, ...] = ()) -> Observation:
         x, y, heading = self.pose
         distances = self.proximity.distances_m(self.space, self.body, self.query_filter)

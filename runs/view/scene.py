@@ -12,18 +12,13 @@ from __future__ import annotations
 
 from typing import Any
 
+from runs.render import robot_radius_m
 from runs.scenarios import get_scenario
 from runs.spec import RunSpec
 from testbed.arena import Arena
-from testbed.platforms import PLATFORMS
 
 FATES = ("received", "noise", "collision", "busy", "host_drop", "duplicate")
 """The fates a radio line is drawn in (the page's legend, in this order)."""
-
-
-def robot_radius_m(run: RunSpec) -> float:
-    platform = getattr(run.params, "platform", "epuck")
-    return PLATFORMS[platform].radius_m if platform in PLATFORMS else PLATFORMS["epuck"].radius_m
 
 
 def arena_json(arena: Arena) -> dict[str, Any]:
@@ -57,6 +52,6 @@ def world_state(world: Any, rtf: float | None = None) -> dict[str, Any]:
     robots = []
     for robot in world.robots:
         x, y, heading = robot.pose
-        robots.append([robot.id, x, y, heading, int(bool(robot.leds and any(robot.leds))), int(robot.alive)])
+        robots.append([robot.id, x, y, heading, int(robot.led_on), int(robot.alive)])
     movables = [[name, body.position.x, body.position.y, body.angle] for name, body in world.movables.items()]
     return {"t_s": world.env.now, "rtf": rtf, "robots": robots, "movables": movables}
