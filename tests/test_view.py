@@ -171,6 +171,7 @@ def test_testbed_view_follows_a_session_someone_else_started(browser, tmp_path):
         assert scene["live"] and scene["scenario"] == "avoid"
         page = browser.new_page()
         page.goto(f"http://127.0.0.1:{view_port}/")
+        page.wait_for_timeout(2000)  # the page asks before the run has a state: it must get one once there is
         agents = [agent_process(r, session, port) for r in range(2)]
         page.wait_for_function("window.viewState !== null && window.viewState.robots.length === 2", timeout=60000)
         page.wait_for_function("window.viewEnded !== undefined", timeout=60000)

@@ -27,7 +27,7 @@ from aiohttp import WSMsgType, web
 
 STATIC = Path(__file__).with_name("static")
 LIVE_WAIT_S = 0.5
-"""How long a live state request waits for a newer state before it answers with what there is."""
+"""How often a live state request that waits for a newer state looks whether its page went away."""
 
 
 def make_app(source: Any, live: bool) -> web.Application:
@@ -55,9 +55,14 @@ def make_app(source: Any, live: bool) -> web.Application:
             except (ValueError, KeyError, TypeError):
                 continue  # a malformed request is ignored: the page asks again
             if want == "state" and live:
-                version, state, ended = await asyncio.to_thread(source.newer_than, version, LIVE_WAIT_S)
-                if state is not None:
+                newest, state, ended = version, None, None
+                while not ws.closed:  # until there is a newer state or the run ended: the page waits for one
+                    newest, state, ended = await asyncio.to_thread(source.newer_than, version, LIVE_WAIT_S)
+                    if newest > version or ended is not None:
+                        break
+                if newest > version and state is not None:
                     await ws.send_str(json.dumps({"kind": "state", **state}))
+                version = newest
                 if ended is not None:
                     await ws.send_str(json.dumps({"kind": "end", **ended}))
             elif want == "state":
