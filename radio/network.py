@@ -202,9 +202,10 @@ class RadioNetwork:
             nodes = self.medium.node_ids()[rows[delivered]]
             powers = [r for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok]
             self.bulk_receiver[1](nodes, frame.payload, frame.source, powers, now)
-            for node, rssi in zip(nodes.tolist() if listeners else (), powers, strict=False):
-                for listener in listeners:
-                    listener(node, frame.payload, frame.source, float(rssi), now)
+            if listeners:
+                for node, rssi in zip(nodes.tolist(), powers, strict=True):
+                    for listener in listeners:
+                        listener(node, frame.payload, frame.source, float(rssi), now)
             return
         for node, rssi, ok in zip(ids, rssi_dbm, delivered.tolist(), strict=True):
             if ok:
