@@ -40,8 +40,6 @@ class Population:
         spec = self.platform.spec
         self.period_s = period_s or spec.control_period_s
         self.ids = np.array([r.id for r in robots])
-        self.row_of = {int(i): row for row, i in enumerate(self.ids)}
-        self.id_set = set(self.row_of)
         self.drive_rows = np.array([r.drive.index for r in robots])
         self.radii_m = np.zeros(0)
         self.offsets_m = np.asarray(self.platform.proximity_positions_m, float).reshape(-1, 2)
@@ -56,7 +54,8 @@ class Population:
         self.walls = (np.array([a for a, _ in segments], float), np.array([b for _, b in segments], float),
                       world.arena.wall_thickness_m / 2)
         self.timing_s = {"sensors": 0.0, "agents": 0.0}
-        self.row_by_id = np.full(max(self.row_of) + 1, -1, np.int64)
+        self.row_by_id = np.full(int(self.ids.max()) + 1, -1, np.int64)
+        """Robot id -> its row here (-1: not in this population), for the frames it receives."""
         self.row_by_id[self.ids] = np.arange(len(self.ids))
         self._pending: list[tuple[list[int], bytes, int, list[float], float]] = []
         world.join_population(self, self.robots)
