@@ -39,10 +39,11 @@ def scene_of(run: RunSpec, title: str = "", arena: Arena | None = None) -> dict[
         arena = scenario.arena(params) if hasattr(scenario, "arena") else Arena()
     targets = scenario.targets_m(params) if hasattr(scenario, "targets_m") else []
     nodes = scenario.fixed_nodes_m(params) if hasattr(scenario, "fixed_nodes_m") else {}
+    radius = robot_radius_m(run)
     return {"title": title or f"{run.scenario}, run {run.run_id} (seed {run.seed})", "scenario": run.scenario,
-            "run": run.run_id, "arena": arena_json(arena), "robot_radius_m": robot_radius_m(run),
+            "run": run.run_id, "arena": arena_json(arena), "robot_radius_m": radius,
             "targets": [{"label": label, "points_m": [list(p) for p in points]} for label, points in targets],
-            "target_tolerance_m": float(getattr(params, "fill_tolerance_m", robot_radius_m(run))),
+            "target_tolerance_m": float(getattr(params, "fill_tolerance_m", radius)),
             "nodes": {str(k): [x, y, name] for k, (name, x, y) in nodes.items()}, "fates": list(FATES),
             "version": 0}
 
