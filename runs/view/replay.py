@@ -67,17 +67,14 @@ class Replay:
         except (ValueError, KeyError) as e:
             raise SpecError("--run", f"{path.parent.name}/{path.name} is malformed: {e}") from None
 
-    @staticmethod
-    def _messages(path: Path) -> pd.DataFrame | None:
-        if not path.exists():
+    @classmethod
+    def _messages(cls, path: Path) -> pd.DataFrame | None:
+        """The data frames of the message log that reached a receiver, by time (None: not recorded)."""
+        m = cls._table(path, ["t_s", "kind", "source", "receiver", "fate"])
+        if m is None:
             return None
-        try:
-            m = pd.read_csv(path, usecols=["t_s", "kind", "source", "receiver", "fate"])
-        except (ValueError, KeyError) as e:
-            raise SpecError("--run", f"{path.name} is malformed: {e}") from None
         m = m[(m["kind"] == "data") & m["receiver"].notna() & (m["receiver"].astype(str) != "")]
-        m = m.assign(receiver=m["receiver"].astype(float).astype(int)).sort_values("t_s", kind="stable")
-        return m.reset_index(drop=True)
+        return m.assign(receiver=m["receiver"].astype(float).astype(int)).reset_index(drop=True)
 
     def state_at(self, t_s: float) -> dict[str, Any]:
         t = min(max(float(t_s), float(self.times[0])), float(self.times[-1]))
