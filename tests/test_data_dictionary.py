@@ -4,6 +4,7 @@ import pytest
 
 from runs import data_dictionary
 from runs.data_dictionary import result_columns
+from runs.results import dict_rows
 from runs.scenarios import SCENARIOS, get_scenario
 from runs.spec import RecordSpec, RunSpec
 
@@ -47,3 +48,6 @@ def test_every_column_a_run_writes_is_described(scenario, params, duration_s):
     assert sorted(set(result.metrics) - {c.name for c in runs}) == []
     written = {k for row in result.robots for k in row} | {"run_id"}
     assert sorted(written - {c.name for c in robots}) == []
+    columns, _ = dict_rows(result.robots)
+    documented = [c.name for c in robots if c.name in columns]
+    assert columns == documented, "robots.csv's columns come in the order its page lists them"

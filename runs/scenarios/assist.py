@@ -56,6 +56,7 @@ from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
 from runs.scenarios.base import RunResult, attach_radio, make_agent
+from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -135,6 +136,7 @@ class AssistScenario:
     robot_columns: ClassVar[dict[str, str]] = {
         **pick(ROBOT, "robot"),
         "role": "`leader` on the leader's row (its other columns are distance_m and wall_collisions)",
+        **pick(ROBOT, "distance_m", "wall_collisions"),
         "target_x_m": "The robot's deployment position, x", "target_y_m": "Its deployment position, y",
         "deployed": "Whether it ended in its sensor role",
         "failure": "The first failure the leader diagnosed for it (empty: none): cant_detect_marker, "
@@ -149,8 +151,7 @@ class AssistScenario:
         "communication_ok": "Table II, communication",
         "localization_ok": "Table II, localization",
         "navigation_ok": "Table II, navigation: Short-Dist-Navigate began",
-        "path_planning_ok": "Table II, path planning: the leader never failed to plan",
-        **pick(ROBOT, "distance_m", "wall_collisions")}
+        "path_planning_ok": "Table II, path planning: the leader never failed to plan"}
 
     def arena(self, p: AssistParams) -> Arena:
         obstacles = (DOORWAY_BLOCK,) if p.fault == "blocked_doorway" else ()
@@ -272,8 +273,8 @@ class AssistScenario:
             ok = out["deployed"] and simple["state"] == "sensor_net"
             deployed += ok
             fail = out["failure"]
-            robots.append({
-                "robot": k, "target_x_m": member["target"][0], "target_y_m": member["target"][1],
+            robots.append(robot_row(world.robots[k], self.robot_columns, {
+                "target_x_m": member["target"][0], "target_y_m": member["target"][1],
                 "deployed": ok, "failure": fail, "final_error_m": error,
                 "placement_error_m": math.dist(placed[k], member["target"]) if k in placed else float("nan"),
                 "deploy_time_s": out["done_s"] - out["sdn_s"] if None not in (out["done_s"], out["sdn_s"])
@@ -283,9 +284,7 @@ class AssistScenario:
                 "communication_ok": out["messages_ok"] and fail != "communication_failure",
                 "localization_ok": fail != "localization_drift",
                 "navigation_ok": out["sdn_s"] is not None,
-                "path_planning_ok": leader["plan_failures"] == 0,
-                "distance_m": world.robots[k].counters.distance_m,
-                "wall_collisions": world.robots[k].counters.wall_collisions})
+                "path_planning_ok": leader["plan_failures"] == 0}))
         metrics = {"stop_reason": reason, "mission_time_s": world.env.now, "team_size": len(team),
                    "deployed": deployed, "success_rate": deployed / len(team), "all_deployed": deployed == len(team),
                    "leader_home": leader["home_reached"], "leader_state": leader["state"],
@@ -294,8 +293,7 @@ class AssistScenario:
                    "relocalizations": leader["relocalizations"], "crowded_scans": leader["crowded_scans"],
                    "leader_localization_error_m": math.dist(leader["pose"][:2], world.robots[0].pose[:2]),
                    "malformed_frames": leader["malformed"] + sum(r["malformed"] for r in reports)}
-        robots.insert(0, {"robot": 0, "role": "leader", "distance_m": world.robots[0].counters.distance_m,
-                          "wall_collisions": world.robots[0].counters.wall_collisions})
+        robots.insert(0, robot_row(world.robots[0], self.robot_columns, {"role": "leader"}))
         status = "ok" if leader["state"] == "done" else "timeout"
         return RunResult(status=status, metrics=metrics, robots=robots,
                          trajectories=recorder.rows() if run.record.trajectories else None, sim_time_s=world.env.now)

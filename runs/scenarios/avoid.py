@@ -14,6 +14,7 @@ from agents import CONTROLLERS
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS
 from runs.scenarios.base import RunResult, attach_radio, make_agent
+from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -103,16 +104,11 @@ class AvoidScenario:
         outside = arena.outside_area_m(samples[:, :, 0], samples[:, :, 1]).max(axis=0)
         robots = []
         for robot, out in zip(world.robots, outside, strict=True):
-            x, y, h = robot.pose
-            c = robot.counters
-            robots.append({"robot": robot.id, "platform": platform.spec.name, "distance_m": c.distance_m,
-                           "robot_collisions": c.robot_collisions, "wall_collisions": c.wall_collisions,
-                           "max_outside_area_m": float(out), "final_x_m": x, "final_y_m": y,
-                           "final_heading_rad": h})
+            own = {"max_outside_area_m": float(out)}
             if network is not None:
-                counters = network.counters[robot.id]
-                robots[-1].update({"frames_sent": counters.sent, "frames_received": counters.received,
-                                   "frames_collided": counters.fates["collision"] + counters.fates["busy"]})
+                fates = network.counters[robot.id].fates
+                own["frames_collided"] = fates["collision"] + fates["busy"]
+            robots.append(robot_row(robot, self.robot_columns, own, network))
         metrics = {
             "sim_time_s": world.env.now,
             "mean_distance_m": sum(r["distance_m"] for r in robots) / len(robots),

@@ -61,6 +61,7 @@ from agents.box_wire import ObserverPacket
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from runs.scenarios.base import RunResult, attach_radio, make_agent
+from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import MOVABLE, Arena, MovableObject
@@ -342,9 +343,8 @@ class BoxTransportScenario:
                 spent[state] += t1 - t0
             entries = {f"{state}_entries": sum(1 for _, _, to in report["transitions"] if to == state)
                        for state in STATES}
-            robots.append({"robot": robot.id, "distance_m": robot.counters.distance_m,
-                           **{f"{state}_s": round(v, 3) for state, v in spent.items()}, **entries,
-                           "robot_collisions": robot.counters.robot_collisions})
+            robots.append(robot_row(robot, self.robot_columns,
+                                    {**{f"{state}_s": round(v, 3) for state, v in spent.items()}, **entries}))
         status = "ok" if done else "timeout"
         rows = None
         if run.record.trajectories:  # the robots, then the box as robot -1 (once a second)

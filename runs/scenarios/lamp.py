@@ -48,6 +48,7 @@ from radio.network import MESSAGE_COLUMNS, RadioNetwork
 from radio.profiles import node_config
 from runs.configurations import load_configurations, place
 from runs.scenarios.base import RunResult, attach_radio, check_profiles, make_agent, radio_over_profile
+from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -375,26 +376,21 @@ class LampScenario:
         robots = []
         bx, by, _ = p.basestation_m
         for robot in world.robots:
-            c = robot.counters
             track = samples[:, robot.id, :2]
             to_base = np.hypot(track[:, 0] - bx, track[:, 1] - by)
-            x, y, h = robot.pose
-            row = {
-                "robot": robot.id, "is_relay": p.scheme == "relayed" and robot.id == p.relay,
+            own = {
+                "is_relay": p.scheme == "relayed" and robot.id == p.relay,
                 "reception_ratio": sum(received.received[robot.id]) / sent if sent else math.nan,
-                "packets_received": sum(received.received[robot.id]), "distance_m": c.distance_m,
-                "robot_collisions": c.robot_collisions, "wall_collisions": c.wall_collisions,
-                "alive": robot.alive, "mean_x_m": float(track[:, 0].mean()), "mean_y_m": float(track[:, 1].mean()),
+                "packets_received": sum(received.received[robot.id]),
+                "mean_x_m": float(track[:, 0].mean()), "mean_y_m": float(track[:, 1].mean()),
                 "mean_distance_to_basestation_m": float(to_base.mean()),
-                "final_x_m": x, "final_y_m": y, "final_heading_rad": h,
-                "final_side": table_side(x, arena, p.basestation_m)}
+                "final_side": table_side(robot.pose[0], arena, p.basestation_m)}
             for k, phase in enumerate(PHASES):
-                row[f"reception_{phase}"] = received.ratio(robot.id, k)
-            for k, phase in enumerate(PHASES):
+                own[f"reception_{phase}"] = received.ratio(robot.id, k)
                 inside = (times >= windows[k][0]) & (times < windows[k][1]) if windows[k] else np.zeros(0, bool)
-                row[f"{phase}_mean_distance_to_basestation_m"] = (float(to_base[inside].mean()) if inside.any()
+                own[f"{phase}_mean_distance_to_basestation_m"] = (float(to_base[inside].mean()) if inside.any()
                                                                   else math.nan)
-            robots.append(row)
+            robots.append(robot_row(robot, self.robot_columns, own))
         class1, class2 = phases["times"]
         first_anchor, second_anchor = self.anchors_m(p)
         metrics = {

@@ -24,6 +24,7 @@ from pydantic import Field
 
 from runs.scenarios.autopercep import ROBOT_HEIGHT_M, WALL_HEIGHT_M
 from runs.scenarios.base import RunResult, make_agent
+from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -69,6 +70,7 @@ class LeaderFollowerScenario:
     robot_columns: ClassVar[dict[str, str]] = {
         **pick(ROBOT, "robot"),
         "role": "`leader` or `follower`; a follower k follows robot k - 1",
+        **pick(ROBOT, "distance_m"),
         "gap_mean_abs_error_m": "Mean absolute difference between the gap to the predecessor and follow_distance_m "
                                 "(ground truth, after warmup_s)",
         "gap_rms_error_m": "Its root mean square",
@@ -76,8 +78,7 @@ class LeaderFollowerScenario:
         "mean_gap_m": "Mean gap to the predecessor",
         "detection_distance_error_m": "Mean error of the detector's distance to the predecessor against the truth",
         "detection_bearing_error_deg": "Mean error of the detector's bearing",
-        "lost_fraction": "Share of control ticks on which the detector saw nothing",
-        **pick(ROBOT, "distance_m")}
+        "lost_fraction": "Share of control ticks on which the detector saw nothing"}
 
     def arena(self, p: LeaderFollowerParams) -> Arena:
         return Arena(area_m=p.arena_m, lines=False, table_margin_m=0.0)
@@ -133,7 +134,8 @@ class LeaderFollowerScenario:
         samples = recorder.poses()
         times = np.array(recorder.times)
         after = times >= p.warmup_s
-        robots, metrics = [{"robot": 0, "role": "leader"}], {"sim_time_s": world.env.now}
+        robots = [robot_row(world.robots[0], self.robot_columns, {"role": "leader"})]
+        metrics = {"sim_time_s": world.env.now}
         for k, agent in enumerate(followers, start=1):
             gap = np.hypot(*(samples[after, k, :2] - samples[after, k - 1, :2]).T)
             error = np.abs(gap - p.follow_distance_m)
@@ -149,14 +151,14 @@ class LeaderFollowerScenario:
                 dist_err.append(abs(math.hypot(seen[1], seen[2]) - math.hypot(tx, ty)))
                 angle_err.append(abs(math.degrees(math.remainder(math.atan2(seen[2], seen[1]) - math.atan2(ty, tx),
                                                                  math.tau))))
-            row = {"robot": k, "role": "follower", "gap_mean_abs_error_m": float(error.mean()) if len(error) else 0.0,
-                   "gap_rms_error_m": float(np.sqrt((error ** 2).mean())) if len(error) else 0.0,
-                   "gap_max_error_m": float(error.max()) if len(error) else 0.0,
-                   "mean_gap_m": float(gap.mean()) if len(gap) else 0.0,
-                   "detection_distance_error_m": float(np.mean(dist_err)) if dist_err else float("nan"),
-                   "detection_bearing_error_deg": float(np.mean(angle_err)) if angle_err else float("nan"),
-                   "lost_fraction": lost / ticks if ticks else 0.0,
-                   "distance_m": world.robots[k].counters.distance_m}
+            row = robot_row(world.robots[k], self.robot_columns, {
+                "role": "follower", "gap_mean_abs_error_m": float(error.mean()) if len(error) else 0.0,
+                "gap_rms_error_m": float(np.sqrt((error ** 2).mean())) if len(error) else 0.0,
+                "gap_max_error_m": float(error.max()) if len(error) else 0.0,
+                "mean_gap_m": float(gap.mean()) if len(gap) else 0.0,
+                "detection_distance_error_m": float(np.mean(dist_err)) if dist_err else float("nan"),
+                "detection_bearing_error_deg": float(np.mean(angle_err)) if angle_err else float("nan"),
+                "lost_fraction": lost / ticks if ticks else 0.0})
             robots.append(row)
             metrics[f"follower{k}_gap_mean_abs_error_m"] = row["gap_mean_abs_error_m"]
             metrics[f"follower{k}_gap_rms_error_m"] = row["gap_rms_error_m"]

@@ -22,6 +22,7 @@ from agents.random_walk import RandomWalkPopulation
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS
 from runs.scenarios.base import RunResult, attach_radio, make_agent
+from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import METRIC, ROBOT, pick
 from runs.spec import RunSpec, SpecError, Strict
 from testbed.arena import Arena
@@ -121,17 +122,8 @@ class ScaleScenario:
         recorder = TrajectoryRecorder(world, run.record.trajectory_rate_hz) if run.record.trajectories else None
         world.run(run.duration_s)
         heard_total = heard()
-        rows = []
-        for robot, h in zip(world.robots, heard_total, strict=True):
-            x, y, heading = robot.pose
-            c = robot.counters
-            row = {"robot": robot.id, "distance_m": c.distance_m, "robot_collisions": c.robot_collisions,
-                   "wall_collisions": c.wall_collisions, "beacons_heard": int(h), "final_x_m": x, "final_y_m": y,
-                   "final_heading_rad": heading}
-            if network is not None:
-                counters = network.counters[robot.id]
-                row.update({"frames_sent": counters.sent, "frames_received": counters.received})
-            rows.append(row)
+        rows = [robot_row(robot, self.robot_columns, {"beacons_heard": int(h)}, network)
+                for robot, h in zip(world.robots, heard_total, strict=True)]
         metrics = {
             "sim_time_s": world.env.now,
             "table_x_m": arena.area_m[0], "table_y_m": arena.area_m[1],
