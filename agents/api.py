@@ -12,8 +12,10 @@ is if a tracker packet reaches it over the radio (``Observation.rx``).
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 import numpy as np
 
@@ -136,19 +138,33 @@ class AgentInfo:
     """The largest ``TxFrame.payload`` the robot's radio sends; None: the robot has no radio."""
 
 
-def controller_params(controller: str, defaults: dict[str, Any], params: dict[str, Any],
-                      required: tuple[str, ...] = ()) -> dict[str, Any]:
-    """``defaults`` updated with ``params`` (``AgentInfo.params``). A key that is neither a default nor
-    ``required`` is an error naming it, and so is a missing required key: a typo must not fall back to the
-    default in silence."""
-    unknown = sorted(set(params) - set(defaults) - set(required))
-    if unknown:
-        raise ValueError(f"{controller}: unknown parameter(s) {', '.join(unknown)}; known: "
-                         + ", ".join(sorted({*defaults, *required})))
-    missing = [k for k in required if k not in params]
-    if missing:
-        raise ValueError(f"{controller}: missing parameter(s) {', '.join(missing)}")
-    return {**defaults, **params}
+@dataclass(frozen=True)
+class ControllerParams:
+    """Base of every controller's parameters: a frozen dataclass (fields with their defaults and a docstring
+    saying where each comes from), built from plain data by ``of``. Subclasses name their controller in
+    ``controller`` for the error message."""
+
+    controller: ClassVar[str] = "controller"
+
+    @classmethod
+    def of(cls, params: Mapping[str, Any] | None = None) -> Self:
+        """From a scenario's table (``AgentInfo.params`` or the keyword arguments a controller was built
+        with: JSON values, as they also travel to remote agents). A key that is not a field is an error
+        naming it, and so is a required field left out: a typo must not fall back to a default in silence."""
+        params = dict(params or {})
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(params) - set(fields))
+        if unknown:
+            raise ValueError(f"{cls.controller}: unknown parameter(s) {', '.join(unknown)}; known: "
+                             + ", ".join(sorted(fields)))
+        missing = [name for name, f in fields.items() if name not in params
+                   and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+        if missing:
+            raise ValueError(f"{cls.controller}: missing parameter(s) {', '.join(missing)}")
+        return cls(**params)
+
+    def replace(self, **changes: Any) -> Self:
+        return dataclasses.replace(self, **changes)
 
 
 @runtime_checkable

@@ -13,12 +13,14 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import ClassVar
 
-from agents.api import Action, AgentInfo, Observation, PlatformSpec
+from agents.api import Action, AgentInfo, ControllerParams, Observation, PlatformSpec
 
 
 @dataclass(frozen=True)
-class EscapeParams:
+class EscapeParams(ControllerParams):
+    controller: ClassVar[str] = "avoid"
     speed_fraction: float = 0.8
     """Cruise wheel speed as a fraction of the platform's limit."""
     backoff_s: tuple[float, float] = (0.2, 0.6)
@@ -103,7 +105,7 @@ class AvoidAgent:
     """Random walk with obstacle and boundary-line avoidance."""
 
     def __init__(self, **params) -> None:
-        self.params = EscapeParams(**params)
+        self.params = EscapeParams.of(params)
 
     def reset(self, info: AgentInfo) -> None:
         self.escape = Escape(info.platform, info.control_period_s, info.rng, self.params)

@@ -8,18 +8,27 @@ from __future__ import annotations
 
 import struct
 from collections import Counter
+from dataclasses import dataclass
+from typing import ClassVar
 
 from agents.api import Action, AgentInfo, Observation, TxFrame
-from agents.avoid import AvoidAgent
+from agents.avoid import AvoidAgent, EscapeParams
 
 BEACON = struct.Struct("<BHI")  # magic, robot id, counter
 BEACON_MAGIC = 0xBE
 
 
+@dataclass(frozen=True)
+class BeaconParams(EscapeParams):
+    controller: ClassVar[str] = "beacon"
+    beacon_period_s: float = 1.0
+    """Time between two of this robot's beacons (seed 002's scale scenario: 1 Hz)."""
+
+
 class BeaconAgent(AvoidAgent):
-    def __init__(self, beacon_period_s: float = 1.0, **escape) -> None:
-        super().__init__(**escape)
-        self.beacon_period_s = beacon_period_s
+    def __init__(self, **params) -> None:
+        self.params = BeaconParams.of(params)
+        self.beacon_period_s = self.params.beacon_period_s
 
     def reset(self, info: AgentInfo) -> None:
         super().reset(info)

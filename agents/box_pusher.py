@@ -43,10 +43,12 @@ Numbers the thesis does not give (speeds, IR thresholds, time-outs,
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from agents.api import Action, AgentInfo, Observation, TxFrame, controller_params
+from agents.api import Action, AgentInfo, ControllerParams, Observation, TxFrame
 from agents.box_wire import ACTIVE, INACTIVE, PUSHING, WAITING, ObserverPacket, StatusPacket
 from agents.camera_detector import red_mask
 
@@ -55,14 +57,41 @@ SEARCH, APPROACH, REPOSITION, READY, ALIGN, COOP, BACKOFF, GO_AROUND, JERK = (
     "go_around_box", "jerk")
 STATES = (SEARCH, APPROACH, REPOSITION, READY, ALIGN, COOP, BACKOFF, GO_AROUND, JERK)
 
-DEFAULTS = {
-    "delta_tau_px": 30.0, "t_min_s": 4.0, "t_max_s": 6.0, "push_s_per_px": 0.02, "align_push_s": 2.0,
-    "yield_s": 4.0, "wait_timeout_s": 10.0, "approach_timeout_s": 40.0, "reposition_timeout_s": 15.0,
-    "ir_min": 250.0, "ir_max": 900.0, "ir_diff": 80.0, "ir_follow": 300.0,
-    "approach_m_s": 0.08, "push_m_s": 0.06, "search_m_s": 0.1, "turn_rad_s": 1.0, "backoff_m": 0.05,
-    "probe_s": 1.0, "go_s": 4.0, "min_blob_px": 20, "go_around_timeout_s": 60.0, "side_margin_px": 10.0,
-    "min_change_px": 2.0,
-}
+@dataclass(frozen=True)
+class BoxPusherParams(ControllerParams):
+    """What each governs, and which are approximate, is in the module docstring."""
+
+    controller: ClassVar[str] = "box_pusher"
+    delta_tau_px: float = 30.0
+    t_min_s: float = 4.0
+    t_max_s: float = 6.0
+    push_s_per_px: float = 0.02
+    align_push_s: float = 2.0
+    yield_s: float = 4.0
+    wait_timeout_s: float = 10.0
+    approach_timeout_s: float = 40.0
+    reposition_timeout_s: float = 15.0
+    ir_min: float = 250.0
+    ir_max: float = 900.0
+    ir_diff: float = 80.0
+    ir_follow: float = 300.0
+    approach_m_s: float = 0.08
+    push_m_s: float = 0.06
+    search_m_s: float = 0.1
+    turn_rad_s: float = 1.0
+    backoff_m: float = 0.05
+    probe_s: float = 1.0
+    go_s: float = 4.0
+    min_blob_px: int = 20
+    go_around_timeout_s: float = 60.0
+    side_margin_px: float = 10.0
+    min_change_px: float = 2.0
+    observer_index: int = 0
+    """My top marker's index in the Observer's robot list."""
+    peer_id: int | None = None
+    """The other pusher's robot id (None: the other of robots 0 and 1)."""
+
+
 FRONT, FRONT_LEFT, LEFT, FRONT_RIGHT = 0, 1, 2, 7
 """Khepera IV IR sensor indices (sensor 0 ahead, counter-clockwise)."""
 
@@ -82,11 +111,10 @@ def red_runs(image: np.ndarray, min_px: int) -> tuple[float, int] | None:
 class BoxPusherAgent:
     def reset(self, info: AgentInfo) -> None:
         self.id, self.spec, self.rng = info.robot_id, info.platform, info.rng
-        self.p = controller_params("box_pusher", {**DEFAULTS, "observer_index": 0, "peer_id": 1 - self.id},
-                                   info.params)
-        self.me = int(self.p["observer_index"])
+        self.p = BoxPusherParams.of(info.params)
+        self.me = int(self.p.observer_index)
         """My top marker's index in the Observer's robot list."""
-        self.peer = int(self.p["peer_id"])
+        self.peer = 1 - self.id if self.p.peer_id is None else int(self.p.peer_id)
         self.state, self.entered, self.phase, self.phase_t = SEARCH, 0.0, "turn", 0.0
         self.status, self.peer_status, self.sequence = INACTIVE, INACTIVE, 0
         self.latest: ObserverPacket | None = None
@@ -118,7 +146,7 @@ class BoxPusherAgent:
             except ValueError:
                 self.malformed += 1
         self.width = obs.camera.shape[1] if obs.camera is not None else 192
-        red = red_runs(obs.camera, int(self.p["min_blob_px"])) if obs.camera is not None else None
+        red = red_runs(obs.camera, int(self.p.min_blob_px)) if obs.camera is not None else None
         wheels = getattr(self, "_" + self.state)(obs, red)
         self.sequence += 1
         status = StatusPacket(self.id, self.status, self.sequence).encode()
@@ -148,10 +176,10 @@ class BoxPusherAgent:
 
     def aligned_with_box(self, obs: Observation) -> bool:
         ir = obs.proximity
-        return ir[FRONT] >= self.p["ir_max"] and abs(ir[FRONT_LEFT] - ir[FRONT_RIGHT]) <= self.p["ir_diff"]
+        return ir[FRONT] >= self.p.ir_max and abs(ir[FRONT_LEFT] - ir[FRONT_RIGHT]) <= self.p.ir_diff
 
     def box_moved(self, obs: Observation) -> bool:
-        return obs.proximity[FRONT] < 0.6 * self.p["ir_max"]
+        return obs.proximity[FRONT] < 0.6 * self.p.ir_max
 
     # --- behaviours --------------------------------------------------------------------------
     def _search(self, obs: Observation, red) -> tuple[float, float]:
@@ -159,21 +187,21 @@ class BoxPusherAgent:
         if red is not None:
             self.go(GO_AROUND if self.wrong_side() else APPROACH, t, "turn")
             return self.drive(0.0)
-        if obs.proximity[FRONT] >= p["ir_min"] and self.phase != "turn":
+        if obs.proximity[FRONT] >= p.ir_min and self.phase != "turn":
             self.memo["turn_s"] = float(self.rng.uniform(0.5, 2.0))
             self.set_phase("turn", t)
         own = self.latest.robots[self.me] if self.latest is not None and self.me < len(self.latest.robots) else None
         if self.phase == "turn":
             if "turn_s" not in self.memo:
-                self.memo["turn_s"] = float(self.rng.uniform(0.0, math.pi) / p["turn_rad_s"])
+                self.memo["turn_s"] = float(self.rng.uniform(0.0, math.pi) / p.turn_rad_s)
             if t - self.phase_t < self.memo["turn_s"]:
-                return self.drive(0.0, p["turn_rad_s"])
+                return self.drive(0.0, p.turn_rad_s)
             self.memo.pop("turn_s")
             self.set_phase("probe", t)
             self.memo["probe_from"] = own
         if self.phase == "probe":
-            if t - self.phase_t < p["probe_s"]:
-                return self.drive(p["search_m_s"])
+            if t - self.phase_t < p.probe_s:
+                return self.drive(p.search_m_s)
             start, box = self.memo.get("probe_from"), self.box_centre()
             if start is None or own is None or box is None or math.dist(start, own) < 2:
                 self.set_phase("go", t)  # nothing to aim with: keep exploring
@@ -186,17 +214,17 @@ class BoxPusherAgent:
                 self.set_phase("aim", t)
         if self.phase == "aim":
             aim = self.memo.get("aim", 0.0)
-            if t - self.phase_t < abs(aim) / p["turn_rad_s"]:
-                return self.drive(0.0, math.copysign(p["turn_rad_s"], aim))
+            if t - self.phase_t < abs(aim) / p.turn_rad_s:
+                return self.drive(0.0, math.copysign(p.turn_rad_s, aim))
             self.set_phase("go", t)
-        if t - self.phase_t < p["go_s"]:
-            return self.drive(p["search_m_s"])
+        if t - self.phase_t < p.go_s:
+            return self.drive(p.search_m_s)
         box, before = self.box_centre(), self.memo.pop("distance_before", None)
         if before is not None and own is not None and box is not None and math.dist(own, box) > before:
             self.mirror = -self.mirror  # verify direction: we went the wrong way
         self.set_phase("probe", t)
         self.memo["probe_from"] = own
-        return self.drive(p["search_m_s"])
+        return self.drive(p.search_m_s)
 
     def box_centre(self) -> tuple[float, float] | None:
         pkt = self.latest
@@ -221,40 +249,40 @@ class BoxPusherAgent:
         def side(q) -> float:  # signed distance from the markers' line, in pixels
             return ((bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax)) / length
         goal, robot = side(pkt.goal), side(pkt.robots[self.me])
-        margin = self.p["side_margin_px"]
+        margin = self.p.side_margin_px
         return abs(goal) > margin and math.copysign(1.0, goal) * robot > margin
 
     def _approach(self, obs: Observation, red) -> tuple[float, float]:
         t, p = obs.t_s, self.p
-        if obs.proximity[FRONT] >= p["ir_min"]:
+        if obs.proximity[FRONT] >= p.ir_min:
             self.go(REPOSITION, t)
             return self.drive(0.0)
-        if t - self.entered > p["approach_timeout_s"]:
+        if t - self.entered > p.approach_timeout_s:
             self.go(BACKOFF, t)
             return self.drive(0.0)
         if red is None:
             self.go(SEARCH, t, "turn")
             return self.drive(0.0)
         error = (red[0] - (self.width - 1) / 2) / (self.width / 2)  # > 0: red on the right
-        return self.drive(p["approach_m_s"], -1.5 * error)
+        return self.drive(p.approach_m_s, -1.5 * error)
 
     def _reposition(self, obs: Observation, red) -> tuple[float, float]:
         t, p, ir = obs.t_s, self.p, obs.proximity
         if self.peer_status == ACTIVE:
             self.entered = t  # the peer is aligning the box: keep off it until it is done
             return self.drive(0.0)
-        if t - self.entered > p["reposition_timeout_s"]:
+        if t - self.entered > p.reposition_timeout_s:
             self.go(BACKOFF, t)
             return self.drive(0.0)
-        if ir[FRONT] < 0.5 * p["ir_min"]:
+        if ir[FRONT] < 0.5 * p.ir_min:
             self.go(APPROACH if red is not None else SEARCH, t, "turn")
             return self.drive(0.0)
-        if ir[FRONT] < p["ir_max"]:
+        if ir[FRONT] < p.ir_max:
             return self.drive(0.03, 0.002 * (ir[FRONT_LEFT] - ir[FRONT_RIGHT]))
         diff = ir[FRONT_LEFT] - ir[FRONT_RIGHT]
-        if abs(diff) > p["ir_diff"]:
+        if abs(diff) > p.ir_diff:
             pulse = int((t - self.entered) / 0.1) % 2 == 0  # JERK left or right: short pulses
-            return self.drive(0.0, math.copysign(p["turn_rad_s"], diff) if pulse else 0.0)
+            return self.drive(0.0, math.copysign(p.turn_rad_s, diff) if pulse else 0.0)
         self.go(READY, t)
         return self.drive(0.0)
 
@@ -268,14 +296,14 @@ class BoxPusherAgent:
             return self.drive(0.0)  # no Observer frame yet: wait for the stimulus
         if self.wrong_side():
             self.go(GO_AROUND, t, "turn")
-            return self.drive(-self.p["approach_m_s"])
+            return self.drive(-self.p.approach_m_s)
         self.backoffs_in_row = 0
-        self.go(COOP if view[2] < self.p["delta_tau_px"] else ALIGN, t, "wait")
+        self.go(COOP if view[2] < self.p.delta_tau_px else ALIGN, t, "wait")
         return self.drive(0.0)
 
     def push(self, obs: Observation) -> tuple[float, float]:
         ir = obs.proximity
-        return self.drive(self.p["push_m_s"], 0.002 * (ir[FRONT_LEFT] - ir[FRONT_RIGHT]))
+        return self.drive(self.p.push_m_s, 0.002 * (ir[FRONT_LEFT] - ir[FRONT_RIGHT]))
 
     def _cooperative_push(self, obs: Observation, red) -> tuple[float, float]:
         t, p = obs.t_s, self.p
@@ -284,11 +312,11 @@ class BoxPusherAgent:
             if self.peer_status in (WAITING, PUSHING):
                 d1, d2, _ = self.view()
                 self.memo["before"] = (d1 + d2) / 2
-                self.memo["push_s"] = min(p["t_max_s"], max(p["t_min_s"], p["push_s_per_px"] * (d1 + d2) / 2))
+                self.memo["push_s"] = min(p.t_max_s, max(p.t_min_s, p.push_s_per_px * (d1 + d2) / 2))
                 self.status = PUSHING
                 self.pushes["cooperative"] += 1
                 self.set_phase("push", t)
-            elif t - self.phase_t > p["wait_timeout_s"] or self.box_moved(obs):
+            elif t - self.phase_t > p.wait_timeout_s or self.box_moved(obs):
                 self.status = INACTIVE
                 self.go(BACKOFF, t)
                 return self.drive(0.0)
@@ -302,8 +330,8 @@ class BoxPusherAgent:
         if not self.fresh(self.phase_t + 0.2):
             return self.drive(0.0)
         d1, d2, delta = self.view()
-        closer = (d1 + d2) / 2 < self.memo["before"] - p["min_change_px"]
-        if closer and delta <= p["delta_tau_px"] and self.aligned_with_box(obs):
+        closer = (d1 + d2) / 2 < self.memo["before"] - p.min_change_px
+        if closer and delta <= p.delta_tau_px and self.aligned_with_box(obs):
             self.set_phase("wait", t)
         else:
             self.go(READY, t)
@@ -324,7 +352,7 @@ class BoxPusherAgent:
                 self.status = INACTIVE  # both went active at once: the lower id keeps pushing
                 self.set_phase("yield", t)
                 return self.drive(0.0)
-            if t - self.phase_t < p["align_push_s"]:
+            if t - self.phase_t < p.align_push_s:
                 return self.push(obs)
             self.pushes["align"] += 1
             self.set_phase("settle", t)
@@ -332,17 +360,17 @@ class BoxPusherAgent:
             if not self.fresh(self.phase_t + 0.2):
                 return self.drive(0.0)
             delta = self.view()[2]
-            if delta <= p["delta_tau_px"]:
+            if delta <= p.delta_tau_px:
                 self.status = INACTIVE
                 self.go(READY, t)
-            elif delta < self.memo["before"] - p["min_change_px"]:
+            elif delta < self.memo["before"] - p.min_change_px:
                 self.memo["before"] = delta  # a positive change: keep aligning
                 self.set_phase("push", t)
             else:
                 self.status = INACTIVE
                 self.set_phase("yield", t)
             return self.drive(0.0)
-        if t - self.phase_t < p["yield_s"]:
+        if t - self.phase_t < p.yield_s:
             return self.drive(0.0)
         self.go(READY, t)
         return self.drive(0.0)
@@ -356,8 +384,8 @@ class BoxPusherAgent:
                 self.go(JERK, t)
                 return self.drive(0.0)
             self.set_phase("reverse", t)
-        if t - self.phase_t < p["backoff_m"] / p["approach_m_s"]:
-            return self.drive(-p["approach_m_s"])
+        if t - self.phase_t < p.backoff_m / p.approach_m_s:
+            return self.drive(-p.approach_m_s)
         if self.backoffs_in_row >= 3:
             self.backoffs_in_row, self.jerked = 0, False
         self.go(APPROACH if red is not None else SEARCH, t, "turn")
@@ -369,21 +397,21 @@ class BoxPusherAgent:
         if pulse >= 4:
             self.go(BACKOFF, t, "reverse")
             return self.drive(0.0)
-        return self.drive(0.0, (1 if pulse % 2 == 0 else -1) * 2 * self.p["turn_rad_s"])
+        return self.drive(0.0, (1 if pulse % 2 == 0 else -1) * 2 * self.p.turn_rad_s)
 
     def _go_around_box(self, obs: Observation, red) -> tuple[float, float]:
         t, p, ir = obs.t_s, self.p, obs.proximity
-        if t - self.entered > p["go_around_timeout_s"]:
+        if t - self.entered > p.go_around_timeout_s:
             self.go(SEARCH, t, "turn")
             return self.drive(0.0)
         if t - self.entered > 2.0 and not self.wrong_side():
             self.go(SEARCH, t, "turn")  # behind the box now: SEARCH turns towards the red
             return self.drive(0.0)
-        if ir[FRONT] >= p["ir_min"] or ir[FRONT_LEFT] >= p["ir_min"]:
-            return self.drive(0.0, -p["turn_rad_s"])  # box ahead: turn right, keep it on the left
-        if ir[LEFT] < 0.3 * p["ir_follow"] and ir[FRONT_LEFT] < 0.3 * p["ir_follow"]:
+        if ir[FRONT] >= p.ir_min or ir[FRONT_LEFT] >= p.ir_min:
+            return self.drive(0.0, -p.turn_rad_s)  # box ahead: turn right, keep it on the left
+        if ir[LEFT] < 0.3 * p.ir_follow and ir[FRONT_LEFT] < 0.3 * p.ir_follow:
             if self.phase == "turn":
-                return self.drive(p["search_m_s"])  # not yet along the box: go on until it is felt
+                return self.drive(p.search_m_s)  # not yet along the box: go on until it is felt
             return self.drive(0.05, 0.8)  # past a corner: curve left round it
         self.phase = "follow"
-        return self.drive(p["search_m_s"], 0.003 * (p["ir_follow"] - ir[LEFT]))
+        return self.drive(p.search_m_s, 0.003 * (p.ir_follow - ir[LEFT]))

@@ -23,13 +23,15 @@ the Head's second neighbour is the Tail) when they sense each other.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from agents.api import Action, AgentInfo, Observation
-from agents.chain import ChainAgent
+from agents.chain import ChainAgent, ChainParams
 from agents.chain_estimator import relative
-from agents.chain_tail import ChainTailAgent
+from agents.chain_tail import ChainTailAgent, ChainTailParams
 
 OBJECT_ID = -1
 
@@ -54,6 +56,24 @@ def fit_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
     return np.array([cx, cy]), float(math.sqrt(max(c + cx ** 2 + cy ** 2, 0.0)))
 
 
+@dataclass(frozen=True, kw_only=True)
+class CagingParams(ChainParams):
+    controller: ClassVar[str] = "caging"
+    cage_radius_m: float
+    """Radius of the circle around the object."""
+    k_radial: float
+    k_object: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class CagingTailParams(ChainTailParams, CagingParams):
+    controller: ClassVar[str] = "caging_tail"
+    window_steps: int
+    turn_threshold_rad: float
+    assist: bool = True
+    """Whether the Tail infers the caging from its estimates (False: it only follows)."""
+
+
 def object_seen(obs: Observation) -> np.ndarray | None:
     for i, r, b in obs.neighbours:
         if i == OBJECT_ID:
@@ -62,6 +82,8 @@ def object_seen(obs: Observation) -> np.ndarray | None:
 
 
 class CagingHeadAgent(ChainAgent):
+    Params: ClassVar[type[ChainParams]] = CagingParams
+
     def report(self) -> dict:
         return {"events": [[name, int(step)] for name, step in self.events]}
 
@@ -79,29 +101,33 @@ class CagingHeadAgent(ChainAgent):
             self.state = "ring"
             self.events.append(("head_met_tail", obs.tick))
         if self.state == "search":
-            u = np.array([p["head_v_m_s"], 0.0])
+            u = np.array([p.head_v_m_s, 0.0])
         elif self.state == "circle" and obj is not None:
-            u = circling(obj, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=False)
+            u = circling(obj, p.cage_radius_m, p.head_v_m_s, p.k_radial, clockwise=False)
         else:
-            u = self.pull(obs, (self.n - 1, 1), p["k_f"])  # the ring: the Tail is the second neighbour
+            u = self.pull(obs, (self.n - 1, 1), p.k_f)  # the ring: the Tail is the second neighbour
         return self.track(u)
 
 
 class CagingFollowerAgent(ChainAgent):
+    Params: ClassVar[type[ChainParams]] = CagingParams
+
     def step(self, obs: Observation) -> Action:
         u = self.rule(obs)
         obj = object_seen(obs)
         if obj is not None:
             r = float(np.hypot(*obj))
-            if r < self.p["cage_radius_m"]:
-                u = u - self.p["k_object"] * (self.p["cage_radius_m"] - r) * obj / max(r, 1e-9)
+            if r < self.p.cage_radius_m:
+                u = u - self.p.k_object * (self.p.cage_radius_m - r) * obj / max(r, 1e-9)
         return self.track(u)
 
 
 class CagingTailAgent(ChainTailAgent):
+    Params: ClassVar[type[ChainParams]] = CagingTailParams
+
     def reset(self, info: AgentInfo) -> None:
         super().reset(info)
-        self.state = "follow" if self.p.get("assist", True) else "follow_only"
+        self.state = "follow" if self.p.assist else "follow_only"
         self.events: list[tuple[str, int]] = []
         self.centre_estimate: np.ndarray | None = None  # in the Tail's odometric frame
 
@@ -111,7 +137,7 @@ class CagingTailAgent(ChainTailAgent):
                 "odometry": [[float(v) for v in pose] for pose in self.odometry]}
 
     def _infer(self, step: int) -> None:
-        window = int(self.p["window_steps"])
+        window = int(self.p.window_steps)
         est = self.estimator.pos[self.n]
         recent = [est[t] for t in range(step - window, step) if t in est]
         if len(recent) < window * 0.9:
@@ -119,9 +145,9 @@ class CagingTailAgent(ChainTailAgent):
         pts = np.array(recent)
         a, b, c = (chunk.mean(axis=0) for chunk in np.array_split(pts, 3))  # averaged: estimates are noisy
         turn = math.remainder(math.atan2(*(c - b)[::-1]) - math.atan2(*(b - a)[::-1]), math.tau)
-        if abs(turn) > self.p["turn_threshold_rad"]:
+        if abs(turn) > self.p.turn_threshold_rad:
             centre, radius = fit_circle(pts)
-            if radius < 3 * self.p["cage_radius_m"]:
+            if radius < 3 * self.p.cage_radius_m:
                 self.centre_estimate = centre
                 self.state = "approach"
                 self.events.append(("tail_inferred_caging", step))
@@ -140,11 +166,11 @@ class CagingTailAgent(ChainTailAgent):
             self.events.append(("tail_met_head", obs.tick))
         if self.state == "approach":
             centre = np.array(relative(self.pose, tuple(self.centre_estimate)))
-            u = circling(centre, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=True)
+            u = circling(centre, p.cage_radius_m, p.head_v_m_s, p.k_radial, clockwise=True)
         elif self.state == "circle" and obj is not None:
-            u = circling(obj, p["cage_radius_m"], p["head_v_m_s"], p["k_radial"], clockwise=True)
+            u = circling(obj, p.cage_radius_m, p.head_v_m_s, p.k_radial, clockwise=True)
         elif self.state == "ring":
-            u = self.pull(obs, (2, self.n), p["k_f"])
+            u = self.pull(obs, (2, self.n), p.k_f)
         else:
             return action
         return self.track(u)

@@ -23,14 +23,31 @@ are not given numerically in the paper: approximate defaults.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
-from agents.api import Action, AgentInfo, Observation
+from agents.api import Action, AgentInfo, ControllerParams, Observation
 
-DEFAULTS = {"d_m": 0.08, "k_f": 30.0, "k_t": 20.0, "projection_m": 0.05, "head_v_m_s": 0.04,
-            "head_schedule": [[0.0, 0.0]]}
-"""``head_schedule``: [[from_s, omega_rad_s], ...], the Head's turn rate from each time on."""
+
+@dataclass(frozen=True, kw_only=True)
+class ChainParams(ControllerParams):
+    """The chain rule's constants (approximate: the module docstring) and the robot's place in the chain."""
+
+    controller: ClassVar[str] = "chain"
+    index: int
+    """Chain index: 1 is the Tail, ``robots`` the Head."""
+    robots: int
+    ids: dict = field(default_factory=dict)
+    """Chain index -> robot id, for reading the range-and-bearing sensor."""
+    d_m: float = 0.08
+    k_f: float = 30.0
+    k_t: float = 20.0
+    projection_m: float = 0.05
+    head_v_m_s: float = 0.04
+    head_schedule: list = field(default_factory=lambda: [[0.0, 0.0]])
+    """[[from_s, omega_rad_s], ...], the Head's turn rate from each time on."""
 
 
 def attraction(rel: np.ndarray, d_m: float) -> np.ndarray:
@@ -39,11 +56,13 @@ def attraction(rel: np.ndarray, d_m: float) -> np.ndarray:
 
 
 class ChainAgent:
+    Params: ClassVar[type[ChainParams]] = ChainParams
+
     def reset(self, info: AgentInfo) -> None:
-        p = {**DEFAULTS, **info.params}
+        p = self.Params.of(info.params)
         self.p, self.spec = p, info.platform
-        self.index, self.n = int(p["index"]), int(p["robots"])  # 1 = Tail, n = Head
-        self.ids = {int(k): int(v) for k, v in p.get("ids", {}).items()}  # chain index -> robot id
+        self.index, self.n = int(p.index), int(p.robots)  # 1 = Tail, n = Head
+        self.ids = {int(k): int(v) for k, v in p.ids.items()}  # chain index -> robot id
 
     def neighbour(self, obs: Observation, chain_index: int) -> np.ndarray | None:
         robot_id = self.ids.get(chain_index)
@@ -55,10 +74,10 @@ class ChainAgent:
     def rule(self, obs: Observation) -> np.ndarray:
         p, i = self.p, self.index
         if i == self.n:  # Head
-            return np.array([p["head_v_m_s"], self.head_omega(obs.t_s) * p["projection_m"]])
+            return np.array([p.head_v_m_s, self.head_omega(obs.t_s) * p.projection_m])
         if i == 1:  # Tail
-            return self.pull(obs, (2,), p["k_t"])
-        return self.pull(obs, (i - 1, i + 1), p["k_f"])
+            return self.pull(obs, (2,), p.k_t)
+        return self.pull(obs, (i - 1, i + 1), p.k_f)
 
     def pull(self, obs: Observation, chain_indices: tuple[int, ...], gain: float) -> np.ndarray:
         """The spacing rule's velocity from the given chain neighbours (one out of range adds nothing)."""
@@ -66,19 +85,19 @@ class ChainAgent:
         for j in chain_indices:
             rel = self.neighbour(obs, j)
             if rel is not None:
-                u += gain * attraction(rel, self.p["d_m"])
+                u += gain * attraction(rel, self.p.d_m)
         return u
 
     def head_omega(self, t_s: float) -> float:
         omega = 0.0
-        for start, value in self.p["head_schedule"]:
+        for start, value in self.p.head_schedule:
             if t_s >= start:
                 omega = value
         return float(omega)
 
     def track(self, u: np.ndarray) -> Action:
         """Wheels that track the holonomic velocity ``u`` (robot frame) through the projection point."""
-        return Action(wheels=self.spec.wheel_speeds(float(u[0]), float(u[1]) / self.p["projection_m"]))
+        return Action(wheels=self.spec.wheel_speeds(float(u[0]), float(u[1]) / self.p.projection_m))
 
     def step(self, obs: Observation) -> Action:
         return self.track(self.rule(obs))

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import math
 import struct
+from dataclasses import dataclass
+from typing import ClassVar
 
 from agents.api import Action, AgentInfo, Observation
-from agents.chain import ChainAgent
+from agents.chain import ChainAgent, ChainParams
 from agents.chain_estimator import ChainNets, TailEstimator, relative
 from agents.mlp import MLP
 
@@ -37,12 +39,23 @@ def unpack_poses(payload: bytes) -> tuple[int, list[tuple[float, float, float]]]
     return step, [(x / 1e4, y / 1e4, h / 1e4) for x, y, h in poses]
 
 
+@dataclass(frozen=True, kw_only=True)
+class ChainTailParams(ChainParams):
+    controller: ClassVar[str] = "chain_tail"
+    nets: dict
+    """The trained estimator's three networks (``MLP.to_dict`` of x, y, theta)."""
+    initial_headings: dict
+    """Chain index -> heading each robot starts with, in the Tail's frame."""
+
+
 class ChainTailAgent(ChainAgent):
+    Params: ClassVar[type[ChainParams]] = ChainTailParams
+
     def reset(self, info: AgentInfo) -> None:
         super().reset(info)
-        nets = self.p["nets"]
+        nets = self.p.nets
         self.nets = ChainNets(MLP.from_dict(nets["x"]), MLP.from_dict(nets["y"]), MLP.from_dict(nets["theta"]))
-        headings = {int(k): float(v) for k, v in self.p["initial_headings"].items()}
+        headings = {int(k): float(v) for k, v in self.p.initial_headings.items()}
         self.estimator = TailEstimator(self.nets, self.n, headings)
         self.pose = (0.0, 0.0, 0.0)  # dead reckoning, from where the Tail started
         self.odometry: list[tuple[float, float, float]] = []

@@ -2,14 +2,24 @@
 
 from __future__ import annotations
 
-from agents.api import Action, AgentInfo, Observation
+from dataclasses import dataclass
+from typing import ClassVar
+
+from agents.api import Action, AgentInfo, ControllerParams, Observation
+
+
+@dataclass(frozen=True)
+class CircleParams(ControllerParams):
+    controller: ClassVar[str] = "circle"
+    speed_m_s: float = 0.15
+    """Seed 001's leader speed."""
+    radius_m: float = 1.0
 
 
 class CircleAgent:
     def reset(self, info: AgentInfo) -> None:
-        speed = float(info.params.get("speed_m_s", 0.15))
-        radius = float(info.params.get("radius_m", 1.0))
-        self.wheels = info.platform.wheel_speeds(speed, speed / radius)  # counter-clockwise
+        p = CircleParams.of(info.params)
+        self.wheels = info.platform.wheel_speeds(p.speed_m_s, p.speed_m_s / p.radius_m)  # counter-clockwise
 
     def step(self, obs: Observation) -> Action:
         return Action(wheels=self.wheels)

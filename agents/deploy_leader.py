@@ -37,41 +37,69 @@ Failure states (Table III) and what the leader does:
 
 Home is reached within ``home_radius_m`` of it: robots left waiting near
 home can stand on the very spot. The paper gives none of the speeds,
-time-outs and thresholds in ``DEFAULTS`` except ``command_s`` (its s, 0.5
+time-outs and thresholds in ``DeployLeaderParams`` except ``command_s`` (its s, 0.5
 to 3 s): they are approximate, and parameters.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from agents.api import Action, AgentInfo, Observation, TxFrame, controller_params
+from agents.api import Action, AgentInfo, ControllerParams, Observation, TxFrame
 from agents.deploy_wire import ACK, ADP, CMD, LDN, RTW, SDN, SNDR, START, Message, ack, incoming
 from agents.planner import GridMap
 from agents.scan_match import match, predicted_ranges
 
-DEFAULTS = {
-    "v_m_s": 0.3, "too_close_m": 0.8, "home_radius_m": 0.8, "command_s": 1.0, "tolerance_m": 0.25,
-    "close_enough_m": 1.0, "wait_gap_m": 1.8,
-    "lost_s": 25.0, "stuck_s": 10.0, "marker_timeout_s": 20.0, "stall_m": 0.06, "drift_residual_m": 0.15,
-    "retries": 4, "resend_s": 0.5, "crowded_fraction": 0.4, "laser_offset_m": 0.15, "laser_range_m": 8.0,
-    "laser_fov_deg": 180.0,
-}
+
+@dataclass(frozen=True, kw_only=True)
+class DeployLeaderParams(ControllerParams):
+    """The map and team the scenario hands over, then the speeds, time-outs and thresholds (approximate: the
+    paper gives only ``command_s``, the module docstring says what each governs)."""
+
+    controller: ClassVar[str] = "deploy_leader"
+    walls: list
+    """The map's wall segments, [[[x, y], [x, y]], ...]."""
+    bounds_m: list
+    """[x0, y0, x1, y1] of the map."""
+    home: list
+    """The leader's start pose [x, y, heading]."""
+    team: list
+    """[{"id", "target", "assist"}, ...] in deployment order."""
+    v_m_s: float = 0.3
+    too_close_m: float = 0.8
+    home_radius_m: float = 0.8
+    command_s: float = 1.0
+    tolerance_m: float = 0.25
+    close_enough_m: float = 1.0
+    wait_gap_m: float = 1.8
+    lost_s: float = 25.0
+    stuck_s: float = 10.0
+    marker_timeout_s: float = 20.0
+    stall_m: float = 0.06
+    drift_residual_m: float = 0.15
+    retries: int = 4
+    resend_s: float = 0.5
+    crowded_fraction: float = 0.4
+    laser_offset_m: float = 0.15
+    laser_range_m: float = 8.0
+    laser_fov_deg: float = 180.0
+    inflate_m: float = 0.35
 
 
 class DeployLeaderAgent:
     def reset(self, info: AgentInfo) -> None:
-        p = self.p = controller_params("deploy_leader", {**DEFAULTS, "inflate_m": 0.35}, info.params,
-                                       required=("walls", "bounds_m", "home", "team"))
+        p = self.p = DeployLeaderParams.of(info.params)
         self.id, self.spec = info.robot_id, info.platform
-        self.walls = np.array([[*a, *b] for a, b in p["walls"]], float)
-        self.grid = GridMap([tuple(map(tuple, w)) for w in p["walls"]], tuple(p["bounds_m"]),
-                            inflate_m=float(p["inflate_m"]))
-        self.home = tuple(p["home"])
-        self.pose = tuple(p["home"])
-        self.team = [dict(member) for member in p["team"]]  # {"id", "target", "assist"}
+        self.walls = np.array([[*a, *b] for a, b in p.walls], float)
+        self.grid = GridMap([tuple(map(tuple, w)) for w in p.walls], tuple(p.bounds_m),
+                            inflate_m=float(p.inflate_m))
+        self.home = tuple(p.home)
+        self.pose = tuple(p.home)
+        self.team = [dict(member) for member in p.team]  # {"id", "target", "assist"}
         self.queue = [m["id"] for m in self.team]
         self.targets = {m["id"]: tuple(m["target"]) for m in self.team}
         self.assists = {m["id"]: tuple(m["assist"]) for m in self.team}
@@ -92,7 +120,7 @@ class DeployLeaderAgent:
         self.relocalizations, self.crowded_scans = 0, 0
         self.recent: list[tuple[float, int, tuple[float, float, float]]] = []
         """The last half second's marker estimates: averaged while assisting, to see through their noise."""
-        self.angles = np.radians(np.linspace(-p["laser_fov_deg"] / 2, p["laser_fov_deg"] / 2, 37))
+        self.angles = np.radians(np.linspace(-p.laser_fov_deg / 2, p.laser_fov_deg / 2, 37))
 
     # --- messaging ------------------------------------------------------------------------------
     def send(self, to: int, kind: int, t: float, **fields) -> None:
@@ -115,9 +143,9 @@ class DeployLeaderAgent:
         unanswered = None
         for seq, entry in list(self.pending.items()):
             to, msg, sent, tries = entry
-            if t - sent < self.p["resend_s"]:
+            if t - sent < self.p.resend_s:
                 continue
-            if tries >= self.p["retries"]:
+            if tries >= self.p.retries:
                 del self.pending[seq]
                 if to in self.outcome:
                     self.outcome[to]["messages_ok"] = False
@@ -174,19 +202,19 @@ class DeployLeaderAgent:
     def localize(self, obs: Observation, t: float) -> None:
         p = self.p
         scan = np.asarray(obs.laser)
-        expected = predicted_ranges(self.walls, np.array([self.pose]), self.angles, p["laser_range_m"],
-                                    p["laser_offset_m"])[0]
-        if np.mean(scan < expected - 0.3) > p["crowded_fraction"]:
+        expected = predicted_ranges(self.walls, np.array([self.pose]), self.angles, p.laser_range_m,
+                                    p.laser_offset_m)[0]
+        if np.mean(scan < expected - 0.3) > p.crowded_fraction:
             self.crowded_scans += 1
             return  # mostly robots close by: this scan says little about the map; keep to odometry
         self.pose, self.residual = match(self.walls, self.pose, np.asarray(obs.laser), self.angles,
-                                         p["laser_range_m"], p["laser_offset_m"])
-        self.drift_count = self.drift_count + 1 if self.residual > p["drift_residual_m"] else 0
-        if self.drift_count >= 3 or self.residual > 2 * p["drift_residual_m"]:
+                                         p.laser_range_m, p.laser_offset_m)
+        self.drift_count = self.drift_count + 1 if self.residual > p.drift_residual_m else 0
+        if self.drift_count >= 3 or self.residual > 2 * p.drift_residual_m:
             self.drift_count = 0
             # Recover as AMCL does from a kidnapping: a wide search (wider window, same matcher).
             self.pose, self.residual = match(self.walls, self.pose, np.asarray(obs.laser), self.angles,
-                                             p["laser_range_m"], p["laser_offset_m"], window_m=1.5,
+                                             p.laser_range_m, p.laser_offset_m, window_m=1.5,
                                              window_rad=0.8, steps=13, rounds=5)
             self.relocalizations += 1
             if self.state in ("navigate", "assist"):
@@ -245,7 +273,7 @@ class DeployLeaderAgent:
             self.send(robot, RTW, t)
         else:  # motor failure, localization drift, can't detect marker
             est = self.estimate.get(robot)
-            close = est is not None and math.dist(est[:2], self.targets[robot]) <= self.p["close_enough_m"]
+            close = est is not None and math.dist(est[:2], self.targets[robot]) <= self.p.close_enough_m
             if close:
                 self.send(robot, SNDR, t)
                 self.outcome[robot]["deployed"] = True
@@ -267,7 +295,7 @@ class DeployLeaderAgent:
 
     def follow_path(self, obs: Observation, t: float) -> tuple[float, float] | None:
         """Wheel speeds towards the next waypoint; None once the last is reached."""
-        last = self.p["home_radius_m"] if self.state == "return_home" else 0.15
+        last = self.p.home_radius_m if self.state == "return_home" else 0.15
         while self.path and math.dist(self.pose[:2], self.path[0]) < (last if len(self.path) == 1 else 0.35):
             self.path.pop(0)
         if not self.path:
@@ -277,8 +305,8 @@ class DeployLeaderAgent:
         err = math.remainder(math.atan2(wy - y, wx - x) - h, math.tau)
         ahead = [r for r, a in zip(obs.laser, self.angles, strict=False) if abs(a) < 0.35]
         blocked = bool(ahead) and min(ahead) < 0.45
-        v = 0.0 if blocked else self.p["v_m_s"] * max(0.0, math.cos(err)) ** 2
-        if t - self.progress[0] > self.p["stuck_s"]:
+        v = 0.0 if blocked else self.p.v_m_s * max(0.0, math.cos(err)) ** 2
+        if t - self.progress[0] > self.p.stuck_s:
             if math.dist(self.pose[:2], self.progress[1]) < 0.1:
                 self.replan(obs, t)
             self.progress = (t, self.pose[:2])
@@ -289,9 +317,9 @@ class DeployLeaderAgent:
         self.events.append((t, "cant_reach_waypoint", self.queue[0] if self.queue else -1))
         self.replans += 1
         x, y, h = self.pose
-        predicted = predicted_ranges(self.walls, np.array([self.pose]), self.angles, self.p["laser_range_m"],
-                                     self.p["laser_offset_m"])[0]
-        ox, oy = x + self.p["laser_offset_m"] * math.cos(h), y + self.p["laser_offset_m"] * math.sin(h)
+        predicted = predicted_ranges(self.walls, np.array([self.pose]), self.angles, self.p.laser_range_m,
+                                     self.p.laser_offset_m)[0]
+        ox, oy = x + self.p.laser_offset_m * math.cos(h), y + self.p.laser_offset_m * math.sin(h)
         for r, pr, a in zip(obs.laser, predicted, self.angles, strict=True):
             if r < pr - 0.3 and r < 3.0:
                 self.grid.block((ox + r * math.cos(h + a), oy + r * math.sin(h + a)), 0.3)
@@ -309,11 +337,11 @@ class DeployLeaderAgent:
         est = self.estimate.get(robot)
         gap = math.dist(est[:2], self.pose[:2]) if est is not None else math.inf
         in_view = seen is not None and t - seen < 3.0
-        too_close = gap < self.p["too_close_m"]  # nearer than the marker camera can see: right behind
-        if not (in_view or too_close) or (in_view and gap > self.p["wait_gap_m"]):
+        too_close = gap < self.p.too_close_m  # nearer than the marker camera can see: right behind
+        if not (in_view or too_close) or (in_view and gap > self.p.wait_gap_m):
             if self.waiting_since is None:
                 self.waiting_since = t
-            if t - self.waiting_since > self.p["lost_s"]:
+            if t - self.waiting_since > self.p.lost_s:
                 self.waiting_since = None
                 self.fail("lost_simple_robot", robot, t)
                 return (0.0, 0.0)
@@ -338,14 +366,14 @@ class DeployLeaderAgent:
             return (0.0, 0.0)
         seen = self.last_seen.get(robot)
         if seen is None or t - seen > 0.5:  # the marker is not in view now
-            if t - max(seen if seen is not None else a["start_s"], a["start_s"]) > self.p["marker_timeout_s"]:
+            if t - max(seen if seen is not None else a["start_s"], a["start_s"]) > self.p.marker_timeout_s:
                 self.fail("cant_detect_marker", robot, t)
             return (0.0, 0.0)
         x, y, h = self.averaged(robot)
         a["moves"].append((x, y, h))
         tx, ty = self.targets[robot]
         distance = math.hypot(tx - x, ty - y)
-        if distance <= self.p["tolerance_m"]:
+        if distance <= self.p.tolerance_m:
             self.send(robot, ADP, t)
             self.send(robot, SNDR, t)
             self.outcome[robot]["deployed"] = True
@@ -358,7 +386,7 @@ class DeployLeaderAgent:
             return (0.0, 0.0)
         if len(a["moves"]) >= 2 and (a.get("v", 0.0) > 0.04 or abs(a.get("omega", 0.0)) > 0.2):
             (x0, y0, h0), (x1, y1, h1) = a["moves"][-2], a["moves"][-1]
-            still = math.hypot(x1 - x0, y1 - y0) < self.p["stall_m"] and abs(math.remainder(h1 - h0, math.tau)) < 0.15
+            still = math.hypot(x1 - x0, y1 - y0) < self.p.stall_m and abs(math.remainder(h1 - h0, math.tau)) < 0.15
             self.stall_count = self.stall_count + 1 if still else 0
             if self.stall_count >= 3:
                 self.stall_count = 0
@@ -368,8 +396,8 @@ class DeployLeaderAgent:
         v = 0.0 if abs(err) > 0.5 else min(0.2, max(0.05, 0.5 * distance))
         omega = max(-0.6, min(0.6, 1.0 * err))
         a["v"], a["omega"] = v, omega
-        self.send(robot, CMD, t, v_m_s=v, omega_rad_s=omega, duration_s=self.p["command_s"])
-        a["next_s"] = t + self.p["command_s"] + 0.5
+        self.send(robot, CMD, t, v_m_s=v, omega_rad_s=omega, duration_s=self.p.command_s)
+        a["next_s"] = t + self.p.command_s + 0.5
         return (0.0, 0.0)
 
     def averaged(self, robot: int) -> tuple[float, float, float]:

@@ -16,32 +16,44 @@ not executed twice.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import ClassVar
 
-from agents.api import Action, AgentInfo, Observation, controller_params
+from agents.api import Action, AgentInfo, ControllerParams, Observation
 from agents.camera_detector import CameraModel, red_mask
 from agents.deploy_wire import ACK, ADP, CMD, LDN, NAMES, RTW, SDN, SNDR, START, ack, incoming
 
-DEFAULTS = {"follow_m": 0.8, "kp": 0.73, "coast_s": 1.0, "blob_top_m": 0.4, "camera": {}}
-"""``follow_m``, ``kp``, ``coast_s``: see the module docstring; ``blob_top_m``: the height of the top of the
-red blob the robot ahead carries; ``camera``: ``CameraModel`` fields."""
+
+@dataclass(frozen=True)
+class DeploySimpleParams(ControllerParams):
+    """``follow_m``, ``kp``, ``coast_s``: see the module docstring; ``blob_top_m``: the height of the top of the
+    red blob the robot ahead carries; ``camera``: ``CameraModel`` fields."""
+
+    controller: ClassVar[str] = "deploy_simple"
+    follow_m: float = 0.8
+    kp: float = 0.73
+    coast_s: float = 1.0
+    blob_top_m: float = 0.4
+    camera: dict = field(default_factory=dict)
+
 
 STATE_OF = {START: "ldn", LDN: "ldn", SDN: "sdn", RTW: "wait", SNDR: "sensor_net"}
 
 
 class DeploySimpleAgent:
     def reset(self, info: AgentInfo) -> None:
-        p = controller_params("deploy_simple", DEFAULTS, info.params)
+        p = DeploySimpleParams.of(info.params)
         self.spec = info.platform
-        self.follow_m = float(p["follow_m"])
-        self.kp = float(p["kp"])
-        self.coast_s = float(p["coast_s"])
-        self.blob_top_m = float(p["blob_top_m"])
+        self.follow_m = float(p.follow_m)
+        self.kp = float(p.kp)
+        self.coast_s = float(p.coast_s)
+        self.blob_top_m = float(p.blob_top_m)
         """Height of the top of the red blob the robot ahead carries."""
         fields = CameraModel.__dataclass_fields__
-        unknown = sorted(set(p["camera"]) - set(fields))
+        unknown = sorted(set(p.camera) - set(fields))
         if unknown:
             raise ValueError(f"deploy_simple: unknown camera parameter(s) {', '.join(unknown)}")
-        self.camera = CameraModel(**p["camera"])
+        self.camera = CameraModel(**p.camera)
         self.state = "wait"
         self.seen_sequences: set[tuple[int, int]] = set()
         self.command: tuple[float, float, float] | None = None

@@ -14,18 +14,33 @@ saw one.
 
 from __future__ import annotations
 
-from agents.api import Action, AgentInfo, Observation
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from agents.api import Action, AgentInfo, ControllerParams, Observation
 from agents.camera_detector import CameraModel, detect
+
+
+@dataclass(frozen=True)
+class FollowerParams(ControllerParams):
+    controller: ClassVar[str] = "follower"
+    kp: float = 0.73
+    """Seed 001's K_p = 73, read as cm/s per m of error (the module's docstring)."""
+    follow_distance_m: float = 0.6
+    lookahead_m: float = 0.2
+    camera: dict = field(default_factory=dict)
+    """The camera's calibration, ``CameraModel``'s fields (an unknown one is an error)."""
 
 
 class FollowerAgent:
     def reset(self, info: AgentInfo) -> None:
-        self.spec, p = info.platform, info.params
-        self.kp = float(p.get("kp", 0.73))
-        self.distance = float(p.get("follow_distance_m", 0.6))
-        self.lookahead = float(p.get("lookahead_m", 0.2))
-        fields = CameraModel.__dataclass_fields__
-        self.camera = CameraModel(**{k: v for k, v in p.get("camera", {}).items() if k in fields})
+        p = FollowerParams.of(info.params)
+        self.spec = info.platform
+        self.kp, self.distance, self.lookahead = float(p.kp), float(p.follow_distance_m), float(p.lookahead_m)
+        unknown = sorted(set(p.camera) - set(CameraModel.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"follower: unknown camera field(s) {', '.join(unknown)}")
+        self.camera = CameraModel(**p.camera)
         self.last_side = 1.0
         self.detections: list[tuple[float, float, float] | None] = []
         """(t, x, y) of the robot followed at each tick, None when nothing was seen: for evaluation."""

@@ -34,10 +34,11 @@ Choices the paper leaves open (all parameters):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import repeat
+from typing import ClassVar
 
-from agents.api import Action, AgentInfo, Observation, TxFrame
+from agents.api import Action, AgentInfo, ControllerParams, Observation, TxFrame
 from agents.avoid import Escape, EscapeParams
 from agents.position_wire import DEFAULT_LAYOUT, PacketLayout, PositionPacket
 
@@ -81,25 +82,49 @@ def allocate(me: tuple[float, float], others: list[tuple[float, float]], slots: 
     return min(candidates, key=lambda s: (math.dist(me, (s.x_m, s.y_m)), s.x_m, s.y_m))
 
 
+@dataclass(frozen=True)
+class LampAgentParams(ControllerParams):
+    """What the lamp scenario hands each robot; the motion constants are approximate (the module docstring)."""
+
+    controller: ClassVar[str] = "lamp"
+    targets: dict = field(default_factory=dict)
+    """Layer -> the configuration's slots as [x_m, y_m, heading_rad, layer] (layer 1: the first phase)."""
+    robots: int = 10
+    scheme: str = "direct"
+    """``direct`` (fixes from the basestation) or ``relayed`` (from robot ``relay``)."""
+    relay: int = 0
+    basestation: int = BASESTATION
+    """The basestation's radio address."""
+    layout: dict = field(default_factory=dict)
+    """The position packet's layout (``PacketLayout.as_dict``); {}: ``DEFAULT_LAYOUT``."""
+    fill_tolerance_m: float = 0.03
+    arrive_m: float = 0.012
+    final_approach_m: float = 0.06
+    fix_age_s: float = 0.25
+    turn_threshold_rad: float = 0.25
+    handover_s: float | None = None
+    speed_fraction: float = 0.8
+    escape_turn_rad: tuple[float, float] = (math.pi / 4, math.pi)
+    escape_backoff_s: tuple[float, float] = (0.2, 0.6)
+    escape_forward_s: tuple[float, float] | None = (0.5, 2.0)
+    escape_turn_first: bool = False
+
+
 class LampAgent:
-    def __init__(self, targets: dict[int, list[tuple[float, float, float, int]]] | None = None,
-                 robots: int = 10, scheme: str = "direct", relay: int = 0, basestation: int = BASESTATION,
-                 layout: PacketLayout = DEFAULT_LAYOUT, fill_tolerance_m: float = 0.03, arrive_m: float = 0.012,
-                 final_approach_m: float = 0.06, fix_age_s: float = 0.25, turn_threshold_rad: float = 0.25,
-                 handover_s: float | None = None, speed_fraction: float = 0.8,
-                 escape_turn_rad: tuple[float, float] = (math.pi / 4, math.pi),
-                 escape_backoff_s: tuple[float, float] = (0.2, 0.6),
-                 escape_forward_s: tuple[float, float] | None = (0.5, 2.0), escape_turn_first: bool = False) -> None:
-        if scheme not in ("direct", "relayed"):
-            raise ValueError(f"scheme must be 'direct' or 'relayed', got {scheme!r}")
-        self.targets = {int(k): [Slot(x, y, h, int(layer)) for x, y, h, layer in v] for k, v in (targets or {}).items()}
-        self.robots, self.scheme, self.relay, self.basestation = robots, scheme, relay, basestation
-        self.layout, self.fill_tolerance_m, self.arrive_m = layout, fill_tolerance_m, arrive_m
-        self.final_approach_m, self.fix_age_s, self.turn_threshold_rad = final_approach_m, fix_age_s, turn_threshold_rad
-        self.handover_s = handover_s
-        self.escape_params = EscapeParams(speed_fraction=speed_fraction, turn_rad=tuple(escape_turn_rad),
-                                          backoff_s=tuple(escape_backoff_s), turn_first=escape_turn_first,
-                                          forward_s=tuple(escape_forward_s) if escape_forward_s else None)
+    def __init__(self, **params) -> None:
+        p = self.params = LampAgentParams.of(params)
+        if p.scheme not in ("direct", "relayed"):
+            raise ValueError(f"scheme must be 'direct' or 'relayed', got {p.scheme!r}")
+        self.targets = {int(k): [Slot(x, y, h, int(layer)) for x, y, h, layer in v] for k, v in p.targets.items()}
+        self.robots, self.scheme, self.relay, self.basestation = p.robots, p.scheme, p.relay, p.basestation
+        self.layout = PacketLayout.of(p.layout) if p.layout else DEFAULT_LAYOUT
+        self.fill_tolerance_m, self.arrive_m = p.fill_tolerance_m, p.arrive_m
+        self.final_approach_m, self.fix_age_s, self.turn_threshold_rad = (p.final_approach_m, p.fix_age_s,
+                                                                          p.turn_threshold_rad)
+        self.handover_s = p.handover_s
+        self.escape_params = EscapeParams(speed_fraction=p.speed_fraction, turn_rad=tuple(p.escape_turn_rad),
+                                          backoff_s=tuple(p.escape_backoff_s), turn_first=p.escape_turn_first,
+                                          forward_s=tuple(p.escape_forward_s) if p.escape_forward_s else None)
 
     def reset(self, info: AgentInfo) -> None:
         self.id, self.spec = info.robot_id, info.platform

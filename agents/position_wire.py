@@ -14,7 +14,8 @@ and sends a single message with all robots rather than fragments. The layout
 With the defaults (1 cm over the 150 x 90 cm area plus a 10 cm margin on each
 side: 8 + 7 bits a robot), 10 robots take 4 + 2 + 19 = 25 bytes, within
 TinyOS-2's 28-byte payload. Encoder and decoder must agree on the
-``PacketLayout``; the basestation and the agents take it from the scenario.
+``PacketLayout``; the basestation and the agents take it from the scenario's
+parameters (seed 002's lamp: ``packet_resolution_m``, ``packet_margin_m``).
 
 It is a wire format robots decode, so it lives with the agents (beside
 ``box_wire`` and ``deploy_wire``); the tracker's basestation gets the layout
@@ -36,6 +37,23 @@ class PacketLayout:
     origin_m: tuple[float, float] = (-0.1, -0.1)
     extent_m: tuple[float, float] = (1.7, 1.1)
     """Size of the encodable rectangle from ``origin_m`` (the marked area plus margins)."""
+
+    @classmethod
+    def around(cls, area_m: tuple[float, float], resolution_m: float, margin_m: float) -> PacketLayout:
+        """The layout covering a marked area of ``area_m`` from (0, 0), plus ``margin_m`` on every side."""
+        return cls(resolution_m, (-margin_m, -margin_m), (area_m[0] + 2 * margin_m, area_m[1] + 2 * margin_m))
+
+    @classmethod
+    def of(cls, data: dict) -> PacketLayout:
+        """From ``as_dict``'s plain data (a scenario hands it to remote agents as JSON); {}: the default."""
+        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"packet layout: unknown field(s) {', '.join(unknown)}")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**values)
+
+    def as_dict(self) -> dict:
+        return {"resolution_m": self.resolution_m, "origin_m": list(self.origin_m), "extent_m": list(self.extent_m)}
 
     @property
     def bits(self) -> tuple[int, int]:

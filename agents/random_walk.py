@@ -19,12 +19,14 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from agents.api import (
     Action,
     AgentInfo,
+    ControllerParams,
     Observation,
     PlatformSpec,
     PopulationAction,
@@ -32,26 +34,20 @@ from agents.api import (
     PopulationObservation,
     RxBatch,
     TxFrame,
-    controller_params,
 )
 
 BEACON = struct.Struct("<HHii")  # robot id, sequence number, left and right encoder counts
 
 
 @dataclass(frozen=True)
-class RandomWalkParams:
+class RandomWalkParams(ControllerParams):
+    controller: ClassVar[str] = "random_walk"
     speed_fraction: float = 0.5
     turn_s: float = 0.6
     tumble_rate_hz: float = 0.1
     tumble_max_s: float = 1.5
     beacon_period_s: float = 1.0
     front_half_angle_rad: float = math.radians(50)
-
-    @classmethod
-    def of(cls, params: dict) -> RandomWalkParams:
-        """From ``AgentInfo.params``; an unknown key is an error (a typo would fall back to a default)."""
-        return cls(**controller_params("random_walk", {k: f.default for k, f in cls.__dataclass_fields__.items()},
-                                       params))
 
 
 def front_sensors(spec: PlatformSpec, half_angle_rad: float) -> tuple[list[int], list[int]]:

@@ -273,10 +273,10 @@ def cmd_radio_fit(args: argparse.Namespace) -> int:
 def cmd_radio_calibrate(args: argparse.Namespace) -> int:
     import math
 
-    from agents.position_wire import DEFAULT_LAYOUT
     from runs.radio_calibration import Candidate, Evaluation, calibrate, profile_text, side_reception, write_profiles
     from runs.results import atomic_write
     from runs.runner import run_experiment
+    from runs.scenarios.lamp import LampParams, packet_layout
     from runs.spec import load_experiment
 
     if args.runs < 4:
@@ -306,7 +306,10 @@ def cmd_radio_calibrate(args: argparse.Namespace) -> int:
         reception, counted = side_reception(folder / "runs.csv")
         return Evaluation(candidate, reception, counted)
 
-    payload = DEFAULT_LAYOUT.size_bytes(int(spec.params.get("robots", 10)))
+    fields = LampParams.model_fields
+    resolution_m, margin_m = (float(spec.params.get(name, fields[name].default))
+                              for name in ("packet_resolution_m", "packet_margin_m"))
+    payload = packet_layout(resolution_m, margin_m).size_bytes(int(spec.params.get("robots", 10)))
     best, history = calibrate(evaluate, targets, args.tolerance, args.iterations, payload_bytes=payload)
     written = write_profiles(best, targets, {
         "experiment": Path(args.experiment).name, "scheme": "direct", "runs": 4 * replicates,

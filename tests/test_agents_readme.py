@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from agents import CONTROLLERS, load_controller
 from runs.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,13 +44,38 @@ def test_an_unregistered_controller_is_a_one_line_error(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-@pytest.mark.parametrize("controller", ["box_pusher", "deploy_simple", "random_walk", "deploy_leader"])
-def test_a_controller_refuses_a_parameter_it_does_not_know(controller):
-    """A typo in a controller's params is an error naming it, not a silent default."""
-    from agents import load_controller
+@pytest.mark.parametrize("controller", sorted(CONTROLLERS))
+def test_every_controller_refuses_a_parameter_it_does_not_know(controller):
+    """A typo in a controller's params is an error naming it, not a silent default: whether the controller
+    takes its parameters as keyword arguments (built through the registry) or in ``AgentInfo.params``."""
     from agents.api import AgentInfo
     from testbed.platforms import EPUCK
 
-    agent = load_controller(controller)
-    with pytest.raises(ValueError, match=f"{controller}: unknown parameter.*folow_m"):
-        agent.reset(AgentInfo(robot_id=0, platform=EPUCK.spec, control_period_s=0.1, params={"folow_m": 1.0}))
+    info = AgentInfo(robot_id=0, platform=EPUCK.spec, control_period_s=0.1, params={"folow_m": 1.0})
+    with pytest.raises(ValueError, match=r"unknown parameter.*folow_m"):
+        try:
+            agent = load_controller(controller, folow_m=1.0)
+        except TypeError:  # it takes no keyword arguments: its parameters come with reset
+            agent = load_controller(controller)
+        agent.reset(info)
+
+
+@pytest.mark.parametrize("controller", ["chain", "deploy_leader", "caging_tail"])
+def test_a_controller_names_a_required_parameter_left_out(controller):
+    from agents.api import AgentInfo
+    from testbed.platforms import EPUCK
+
+    with pytest.raises(ValueError, match="missing parameter"):
+        load_controller(controller).reset(AgentInfo(robot_id=0, platform=EPUCK.spec, control_period_s=0.1))
+
+
+def test_the_lamp_agent_and_the_basestation_share_the_parameters_layout():
+    from agents.lamp import LampAgent
+    from agents.position_wire import DEFAULT_LAYOUT, PacketLayout
+    from runs.scenarios.lamp import LAMP, LampParams
+
+    assert LAMP.packet_layout(LampParams()) == DEFAULT_LAYOUT  # the defaults are seed 002's 1 cm packet
+    coarse = LAMP.packet_layout(LampParams(packet_resolution_m=0.02))
+    assert coarse.bits == (7, 6) and coarse.size_bytes(10) < DEFAULT_LAYOUT.size_bytes(10)
+    agent = LampAgent(layout=coarse.as_dict())
+    assert agent.layout == coarse and PacketLayout.of(coarse.as_dict()) == coarse

@@ -143,7 +143,7 @@ def test_search_to_approach_to_reposition_to_ready_then_cooperative_push():
     d.peer = INACTIVE
     d.tick()
     assert d.state == COOP and d.agent.phase == "wait"
-    d.tick(int(d.agent.p["wait_timeout_s"] * 10) + 5)  # the peer never gets ready: back off
+    d.tick(int(d.agent.p.wait_timeout_s * 10) + 5)  # the peer never gets ready: back off
     assert d.state in (BACKOFF, APPROACH)
 
 

@@ -41,7 +41,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from agents.lamp import BASESTATION
-from agents.position_wire import DEFAULT_LAYOUT, MAGIC
+from agents.position_wire import MAGIC, PacketLayout
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS, RadioNetwork
@@ -96,6 +96,12 @@ class LampParams(Strict):
     """How often the basestation broadcasts the positions (seed 002: about 1 Hz)."""
     packet_jitter_s: float = Field(0.05, ge=0)
     """Random spread of each broadcast's time (the tracking computer's timing is not exact)."""
+    packet_resolution_m: float = Field(0.01, gt=0)
+    """The position packet's quantization (seed 002: the tracker is down-sampled to 1 cm "in order to limit
+    message size"); the basestation encodes and the robots decode with it."""
+    packet_margin_m: float = Field(0.1, ge=0)
+    """How far beyond the marked area a position can still be encoded (approximate: a robot pushed off the
+    area by a neighbour is still sent)."""
     basestation_m: tuple[float, float, float] = (2.5, 1.9, 0.75)
     """The basestation's antenna (x, y, height): by default 1 m beyond a table corner, on a desk."""
     radio_profile: str = "epuck_board"
@@ -166,6 +172,11 @@ def _phase_columns(what: str) -> dict[str, str]:
             for name, meaning in what.items()}
 
 
+def packet_layout(resolution_m: float, margin_m: float) -> PacketLayout:
+    """The position packet's layout over the lamp's table: the basestation and the agents get the same."""
+    return PacketLayout.around(Arena().area_m, resolution_m, margin_m)
+
+
 class LampScenario:
     name = "lamp"
     Params = LampParams
@@ -208,6 +219,9 @@ class LampScenario:
     def arena(self, params: LampParams) -> Arena:
         return Arena()
 
+    def packet_layout(self, p: LampParams) -> PacketLayout:
+        return packet_layout(p.packet_resolution_m, p.packet_margin_m)
+
     def shapes(self, p: LampParams) -> tuple[list, list]:
         try:
             catalogue = load_configurations(p.configurations_file)
@@ -248,10 +262,11 @@ class LampScenario:
                     raise SpecError("params.anchor_m", f"puts {field} position ({x:.2f}, {y:.2f}) off the table")
         if p.robots > capacity((0, 0, *arena.area_m), EPUCK.radius_m):
             raise SpecError("params.robots", "too many robots for the table")
-        if DEFAULT_LAYOUT.size_bytes(p.robots) > p.radio.payload_limit_bytes:
-            raise SpecError("params.robots", f"a position packet for {p.robots} robots needs "
-                            f"{DEFAULT_LAYOUT.size_bytes(p.robots)} bytes, over the "
-                            f"{p.radio.payload_limit_bytes}-byte payload limit")
+        size = self.packet_layout(p).size_bytes(p.robots)
+        if size > p.radio.payload_limit_bytes:
+            raise SpecError("params.robots", f"a position packet for {p.robots} robots at "
+                            f"{p.packet_resolution_m} m needs {size} bytes, over the "
+                            f"{p.radio.payload_limit_bytes}-byte payload limit (params.packet_resolution_m)")
         if p.relay >= p.robots:
             raise SpecError("params.relay", f"must be a robot id below {p.robots}")
         for robot, _ in p.robot_deaths:
@@ -273,11 +288,12 @@ class LampScenario:
         inset = EPUCK.radius_m + 0.02
         poses = random_poses(p.robots, (inset, inset, arena.area_m[0] - inset, arena.area_m[1] - inset),
                              EPUCK.radius_m, world.streams.get("placement"))
+        layout = self.packet_layout(p)
         for pose in poses:
             robot = world.add_robot(EPUCK, pose)
             agent = make_agent("lamp", targets={1: first, 2: second}, robots=p.robots, scheme=p.scheme,
-                                    relay=p.relay, basestation=BASESTATION, fill_tolerance_m=p.fill_tolerance_m,
-                                    handover_s=p.handover_s if p.handover else None)
+                               relay=p.relay, basestation=BASESTATION, layout=layout.as_dict(),
+                               fill_tolerance_m=p.fill_tolerance_m, handover_s=p.handover_s if p.handover else None)
             world.add_agent(robot, agent)
         # Tracker and basestation.
         tracker_params = p.tracker_params.with_file(p.tracker_file)
@@ -288,7 +304,7 @@ class LampScenario:
             service = analytic_tracker(world, tracker_params, p.tracker_rate_hz, outages)
         base = Basestation(network, p.basestation_m, BASESTATION, node_config(radio, p.basestation_radio_profile))
         broadcaster = PositionBroadcaster(world.env, service, base.send, p.robots, world.streams.get("basestation"),
-                                          DEFAULT_LAYOUT, period_s=p.packet_period_s, jitter_s=p.packet_jitter_s)
+                                          layout, period_s=p.packet_period_s, jitter_s=p.packet_jitter_s)
         for start, end in p.basestation_off:
             world.at(start, lambda t: base.switch(False))
             world.at(end, lambda t: base.switch(True))
