@@ -26,11 +26,27 @@ CONTROLLERS: dict[str, str] = {
 }
 
 
+POPULATIONS: dict[str, str] = {
+    "random_walk": "agents.random_walk:RandomWalkPopulation",
+}
+"""Controllers in the population form (``agents.api.PopulationAgent``: one call steps every robot of a kind),
+by the name of the per-robot controller they are equal to."""
+
+
 def load_controller(name: str, **kwargs):
     """Instantiate the controller registered as ``name``."""
+    return _load(CONTROLLERS, "controller", name, kwargs)
+
+
+def load_population(name: str, **kwargs):
+    """Instantiate the population controller registered as ``name``."""
+    return _load(POPULATIONS, "population controller", name, kwargs)
+
+
+def _load(registry: dict[str, str], kind: str, name: str, kwargs: dict):
     try:
-        target = CONTROLLERS[name]
+        target = registry[name]
     except KeyError:
-        raise ValueError(f"unknown controller {name!r}; known: {', '.join(sorted(CONTROLLERS))}") from None
+        raise ValueError(f"unknown {kind} {name!r}; known: {', '.join(sorted(registry))}") from None
     module_name, class_name = target.split(":")
     return getattr(importlib.import_module(module_name), class_name)(**kwargs)

@@ -18,7 +18,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from agents.random_walk import RandomWalkPopulation
+from agents import load_population
 from radio.config import RadioConfig
 from radio.network import MESSAGE_COLUMNS
 from runs.scenarios.base import RunResult, attach_radio, make_agent
@@ -110,7 +110,7 @@ class ScaleScenario:
         params = {"speed_fraction": p.speed_fraction, "tumble_rate_hz": p.tumble_rate_hz,
                   "beacon_period_s": p.beacon_period_s if network is not None else math.inf}
         if p.interface == "population":
-            agent = RandomWalkPopulation()
+            agent = load_population("random_walk")
             population = world.add_population("epuck", robots, agent, params)
             heard = lambda: agent.heard_total  # noqa: E731
         else:
