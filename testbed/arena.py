@@ -9,8 +9,15 @@ stops).
 
 Simplifications: the floor has two reflectances (white table, black line);
 static walls and obstacles are rigid and frictionless against robots; a
-movable object slides with Coulomb floor friction applied at its centre (no
-pressure distribution, so it does not pivot about a dragging corner).
+movable object slides with Coulomb floor friction, either at its centre
+(``friction_cells = 1``: a capped force and a capped torque, so it turns about
+its centre) or spread over its footprint as a uniform pressure on a grid of
+points (``friction_cells > 1``), so a long box pushed at one end pivots about a
+point near its other end as a real one does. Validated against the
+hand-computed pivot of a uniform bar (``tests/test_drive.py``): pushed
+sideways at one end, a bar of length L on uniform friction turns about the
+point L / sqrt(2) from the pushed end. The floor is flat and its friction the
+same everywhere (the thesis' worn floor with bumps is not modelled).
 """
 
 from __future__ import annotations
@@ -36,6 +43,9 @@ class MovableObject:
     mass_kg: float = 1.0
     floor_friction: float = 0.4
     """Coulomb friction coefficient against the floor."""
+    friction_cells: int = 1
+    """Cells along the footprint's longer side that the floor friction is spread over (square-ish cells, an
+    equal share of the weight at each cell's centre inside the footprint); 1: all of it at the centre."""
 
 
 @dataclass(frozen=True)
@@ -138,6 +148,33 @@ def add_movable(space: pymunk.Space, obj: MovableObject) -> pymunk.Body:
     shape.collision_type, shape.friction, shape.elasticity = MOVABLE, 0.3, 0.0
     space.add(body, shape)
     force = obj.floor_friction * obj.mass_kg * 9.81
-    reach = max(np.hypot(*v) for v in obj.vertices_m)
-    add_floor_friction(space, body, force, force * reach / 2)
+    if obj.friction_cells <= 1:
+        reach = max(np.hypot(*v) for v in obj.vertices_m)
+        add_floor_friction(space, body, force, force * reach / 2)
+        return body
+    points = friction_points(obj.vertices_m, obj.friction_cells)
+    for point in points:  # a velocity constraint at each point, capped at its share of the friction
+        joint = pymunk.PivotJoint(space.static_body, body, (0.0, 0.0), point)
+        joint.max_bias, joint.max_force = 0.0, force / len(points)
+        space.add(joint)
     return body
+
+
+def friction_points(vertices_m: tuple[Point, ...], cells: int) -> list[Point]:
+    """Centres of a grid of near-square cells over a convex footprint (in its own frame), ``cells`` along the
+    longer side of its bounding box, keeping those inside it: where a uniform floor pressure acts."""
+    xs, ys = zip(*vertices_m, strict=True)
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    side = max(x1 - x0, y1 - y0) / cells
+    nx, ny = max(1, round((x1 - x0) / side)), max(1, round((y1 - y0) / side))
+    points = [(x0 + (i + 0.5) * (x1 - x0) / nx, y0 + (j + 0.5) * (y1 - y0) / ny) for i in range(nx) for j in range(ny)]
+    inside = [p for p in points if inside_convex(p, vertices_m)]
+    return inside or [(0.0, 0.0)]
+
+
+def inside_convex(point: Point, vertices_m: tuple[Point, ...]) -> bool:
+    """Whether ``point`` is inside (or on) a convex polygon, whichever way round its vertices go."""
+    px, py = point
+    crosses = [(bx - ax) * (py - ay) - (by - ay) * (px - ax)
+               for (ax, ay), (bx, by) in zip(vertices_m, (*vertices_m[1:], vertices_m[0]), strict=True)]
+    return all(c >= -1e-12 for c in crosses) or all(c <= 1e-12 for c in crosses)

@@ -136,6 +136,50 @@ def test_movable_box_slides_when_pushed_and_stops_with_floor_friction():
     assert body.velocity.length < 1e-6
 
 
+def pivot_from_pushed_end_m(friction_cells: int, force_factor: float = 1.1) -> float:
+    """Push seed 003's box (0.84 x 0.11 m, 0.3 kg, mu 0.4) sideways at one end, on the floor friction of
+    ``testbed.arena``, and return how far from the pushed end it turns (its instantaneous centre of rotation,
+    from its velocity after 0.2 s), the push ``force_factor`` times the uniform bar's breakaway force."""
+    import pymunk
+
+    from testbed.arena import MovableObject, add_movable
+
+    length, width, mass, mu = 0.84, 0.11, 0.3, 0.4
+    space = pymunk.Space()
+    space.iterations = 20
+    box = MovableObject("box", ((-length / 2, -width / 2), (length / 2, -width / 2), (length / 2, width / 2),
+                                (-length / 2, width / 2)), (1.0, 1.0), 0.3, mass, mu, friction_cells)
+    body = add_movable(space, box)
+    force = force_factor * (math.sqrt(2) - 1) * mu * mass * 9.81
+    for _ in range(20):
+        body.apply_force_at_local_point((0.0, force), (length / 2, 0.0))
+        space.step(0.01)
+    velocity = body.velocity.rotated(-body.angle)
+    return length / 2 + velocity.y / body.angular_velocity
+
+
+def test_a_long_box_pushed_at_one_end_pivots_where_a_uniform_bar_does():
+    """The hand computation: a bar of length L on uniform Coulomb friction (mu m g / L per metre), pushed
+    sideways at one end by F, turns about a point a distance c beyond its centre. Force balance:
+    F = mu m g 2c / L; moment balance about the pivot: F (L/2 + c) = mu m g ((L/2 + c)^2 + (L/2 - c)^2) / (2L).
+    Together c^2 + L c - L^2 / 4 = 0, c = L (sqrt(2) - 1) / 2, so the pivot is L / sqrt(2) from the pushed end
+    (0.594 m for 0.84 m) and the breakaway force (sqrt(2) - 1) mu m g. Spread over the footprint the model turns
+    there; with all friction at the centre it turns about the centre (0.42 m), the simplification it replaces."""
+    assert pivot_from_pushed_end_m(16) == pytest.approx(0.84 / math.sqrt(2), abs=0.015)
+    assert pivot_from_pushed_end_m(32) == pytest.approx(0.84 / math.sqrt(2), abs=0.015)
+    assert pivot_from_pushed_end_m(1, force_factor=1.5) == pytest.approx(0.42, abs=0.005)
+
+
+def test_friction_points_cover_the_footprint_and_only_it():
+    from testbed.arena import friction_points
+
+    bar = friction_points(((-0.42, -0.055), (0.42, -0.055), (0.42, 0.055), (-0.42, 0.055)), 16)
+    assert len(bar) == 32 and max(x for x, _ in bar) == pytest.approx(0.42 - 0.84 / 32)
+    triangle = ((-0.5, -0.5), (0.5, -0.5), (0.0, 0.5))
+    points = friction_points(triangle, 4)
+    assert 0 < len(points) < 16 and all(y <= 0.5 - 2 * abs(x) + 1e-9 for x, y in points)
+
+
 def test_explicit_drive_moves_unobstructed_robots_exactly_as_commanded():
     """With nothing in reach and changes within the traction limit, the explicit drive's pose is the Euler
     integration of the commanded wheel speeds, one step late (Chipmunk moves bodies, then applies forces)."""
