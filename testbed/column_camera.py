@@ -12,9 +12,12 @@ Anything nearer than ``min_focus_m`` blacks its column out: the thesis says
 the camera is "blacked out" when the robot touches the box.
 
 Simplifications: a face's depth is taken along the optical axis at the
-ray's hit (exact for a pinhole); flat colours, no lighting, lens distortion
-or blur; additive Gaussian pixel noise; the floor and the space above the
-walls are uniform.
+ray's hit (exact for a pinhole); one ray per pixel, then an isotropic
+Gaussian blur (``blur_sigma_px``) standing for the lens and each pixel's
+area, which mixes colours across edges as a real sensor does; flat colours,
+no lighting or lens distortion; additive Gaussian noise, independent per
+pixel and channel (colour noise; no Bayer demosaicing); the floor and the
+space above the walls are uniform.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from testbed.onboard_camera import OnboardCamera
@@ -54,6 +58,8 @@ class ColumnCamera(OnboardCamera):
     height_m: float = 0.025
     offset_m: float = 0.07
     min_focus_m: float = 0.03
+    blur_sigma_px: float = 0.0
+    """Gaussian blur of the lens and the pixels' area (0: sharp, one ray per pixel)."""
 
 
 def box_faces(corners: np.ndarray, height_m: float, bgr, marker_m: float, marker_bgr) -> list[Face]:
@@ -127,6 +133,8 @@ def render(camera: ColumnCamera, pose: tuple[float, float, float], faces: list[F
             nearest = np.where(hit, np.minimum(nearest, t), nearest)
             paint(np.where(hit, t, np.inf), hit, 0.0, height, bgr)
     image[:, nearest < camera.min_focus_m] = 0
+    if camera.blur_sigma_px > 0:
+        image = cv2.GaussianBlur(image, (0, 0), camera.blur_sigma_px, borderType=cv2.BORDER_REPLICATE)
     if rng is not None and camera.noise_std > 0:
         noisy = rng.standard_normal(image.shape, dtype=np.float32) * camera.noise_std + image
         image = np.clip(noisy, 0, 255).astype(np.uint8)

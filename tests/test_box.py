@@ -12,6 +12,7 @@ from agents.box_pusher import ALIGN, APPROACH, BACKOFF, COOP, GO_AROUND, JERK, R
 from agents.box_wire import ACTIVE, INACTIVE, PUSHING, WAITING, ObserverPacket, StatusPacket
 from runs.cli import main
 from runs.scenarios.box_transport import BOX_TRANSPORT, MARKER_BGR, marker_squares, rectangle
+from runs.spec import SpecError
 from testbed.column_camera import ColumnCamera, Face, box_faces, render
 from testbed.platforms import KHEPERA_IV
 from tracker.observer import NoiseBank, ObserverScene, corner_camera, find_blobs, render_scene
@@ -42,8 +43,45 @@ def test_observer_finds_markers_goal_and_robots_where_the_camera_projects_them()
 
 
 def test_the_whole_arena_must_be_in_the_observers_view():
-    with pytest.raises(Exception, match="observer_back_m"):
-        BOX_TRANSPORT.check(BOX_TRANSPORT.Params(observer_back_m=0.0))
+    with pytest.raises(SpecError, match="observer_back_m: the Observer does not see the whole arena"):
+        BOX_TRANSPORT.check(BOX_TRANSPORT.Params(observer_mount="outside_corner", observer_back_m=0.0))
+    with pytest.raises(SpecError, match=r"observer_mount: from the room edge .* Arena 2; try room_corner"):
+        BOX_TRANSPORT.check(BOX_TRANSPORT.Params(experiment="C", observer_mount="room_edge"))
+    with pytest.raises(SpecError, match="observer_back_m: applies only with observer_mount"):
+        BOX_TRANSPORT.check(BOX_TRANSPORT.Params(observer_back_m=2.5))
+
+
+@pytest.mark.parametrize("experiment, mount", [("A", "room_corner"), ("A", "room_edge"), ("C", "room_corner")])
+def test_the_observer_hangs_where_the_thesis_puts_it_and_is_aimed_at_the_arena(experiment, mount):
+    """9.5 ft up, 4 in from the room's walls at its corner (or the middle of its lower wall), the arena
+    centred in the image to a pixel and wholly in view."""
+    p = BOX_TRANSPORT.Params(experiment=experiment, observer_mount=mount)
+    BOX_TRANSPORT.check(p)
+    camera = BOX_TRANSPORT.camera(p)
+    length, width = BOX_TRANSPORT.arena_size(p)
+    wall = -2.0 + 4 * 0.0254
+    assert camera.position_m == pytest.approx((wall if mount == "room_corner" else length / 2, wall, 9.5 * 12 * 0.0254))
+    px = camera.project(np.array([[0, 0, 0], [length, 0, 0], [length, width, 0], [0, width, 0]], float))
+    assert ((px.min(axis=0) + px.max(axis=0)) / 2 == pytest.approx((959.5, 539.5), abs=1.0))
+    assert ((px >= 0) & (px < (1920, 1080))).all()
+
+
+def test_the_old_observer_placement_is_kept_as_an_option():
+    p = BOX_TRANSPORT.Params(observer_mount="outside_corner")
+    assert BOX_TRANSPORT.camera(p) == corner_camera((0.0, 0.0, 3.6576, 3.3528), 9.5 * 12 * 0.0254, 2.5,
+                                                     width_px=1920, height_px=1080, hfov_deg=70.4, noise_std=2.0)
+
+
+def test_the_robot_camera_blurs_edges_into_mixed_colours():
+    sharp = render(ColumnCamera(noise_std=0.0), (1.0, 0.2, math.pi / 2),
+                   box_faces(rectangle((1.0, 1.0), 0.838, 0.112, 0.0), 0.183, (60, 110, 150), 0.114, MARKER_BGR), [])
+    blurred = render(ColumnCamera(noise_std=0.0, blur_sigma_px=0.5), (1.0, 0.2, math.pi / 2),
+                     box_faces(rectangle((1.0, 1.0), 0.838, 0.112, 0.0), 0.183, (60, 110, 150), 0.114, MARKER_BGR),
+                     [])
+    colours = lambda image: {tuple(c) for c in image.reshape(-1, 3)}  # noqa: E731
+    assert len(colours(sharp)) <= 6  # the box, its markers, floor, sky: flat colours only
+    assert len(colours(blurred) - colours(sharp)) >= 3  # the same edges, mixed over about a pixel
+    assert 0.8 < colour(blurred, 2) / colour(sharp, 2) <= 1.0  # the markers stay red enough to be found
 
 
 def box_view(pose, box=(1.0, 1.0), angle=0.0, goal=(1.0, 2.0)):

@@ -83,6 +83,35 @@ def corner_camera(floor_m: tuple[float, float, float, float], height_m: float, b
                   position_m=(x0 - back_m * ux, y0 - back_m * uy, height_m), look_at_m=centre, up=(0.0, 0.0, 1.0))
 
 
+def mounted_camera(position_m: tuple[float, float, float], floor_m: tuple[float, float, float, float],
+                   width_px: int = 640, height_px: int = 480, hfov_deg: float = 70.0,
+                   noise_std: float = 2.0) -> Camera:
+    """A camera fixed at ``position_m`` (a room's corner or wall, under the ceiling) and aimed so the floor
+    rectangle ``floor_m`` sits centred in its image, as one mounts a camera to watch an arena: Newton steps
+    on the floor point it looks at, until the arena's bounding box in the image is centred to a pixel."""
+    x0, y0, x1, y1 = floor_m
+    corners = np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+    middle = np.array([(width_px - 1) / 2, (height_px - 1) / 2])
+
+    def camera(look: np.ndarray) -> Camera:
+        return Camera(width_px=width_px, height_px=height_px, hfov_deg=hfov_deg, noise_std=noise_std,
+                      position_m=position_m, look_at_m=(float(look[0]), float(look[1]), 0.0), up=(0.0, 0.0, 1.0))
+
+    def offset(look: np.ndarray) -> np.ndarray:
+        px = camera(look).project(corners)
+        return (px.min(axis=0) + px.max(axis=0)) / 2 - middle
+
+    look = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    for _ in range(20):
+        error = offset(look)
+        if np.abs(error).max() < 0.5:
+            break
+        step = 0.01
+        jacobian = np.column_stack([(offset(look + d) - error) / step for d in np.eye(2) * step])
+        look = look - np.linalg.solve(jacobian, error)
+    return camera(look)
+
+
 class NoiseBank:
     """Gaussian pixel noise for large frames: ``frames`` noise images drawn once, one picked per frame.
 

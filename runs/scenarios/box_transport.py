@@ -2,7 +2,8 @@
 
 Wiring (loop functions, in ARGoS' words):
 - The box (33 x 4.4 in, 7.2 in tall; thesis Sec. 5.1) is a pymunk body with
-  Coulomb floor friction (``testbed.arena.MovableObject``). Its mass and
+  Coulomb floor friction spread over its footprint, so pushed at one end it
+  pivots near the other (``testbed.arena.MovableObject``). Its mass and
   friction are not in the thesis: a cardboard box of about 0.3 kg with
   mu 0.4 on the lab floor (approximate), light enough for one robot to push
   (the ALIGN behaviour relies on that), as in the thesis.
@@ -12,15 +13,18 @@ Wiring (loop functions, in ARGoS' words):
   ``stop_within_px`` of the goal in the Observer's image.
 - The Observer (``tracker.observer``): the thesis' Logitech C920 at its
   native 1920 x 1080 (70.4 degrees horizontal, from the 78 degree diagonal
-  of Logitech's datasheet) at ``observer_fps``, 9.5 ft above the floor,
-  ``observer_back_m`` outside the arena's lower-left corner (the least that
-  keeps the whole arena in view), looking at its centre; it renders the
+  of Logitech's datasheet) at ``observer_fps``, 9.5 ft above the floor and
+  4 in from the ceiling, in the room's corner (Sec. 3: "in a corner or an
+  edge"; ``observer_mount``), aimed so the arena is centred in its image
+  (the old placement, outside the arena's corner along its diagonal, is
+  ``observer_mount = "outside_corner"``); it renders the
   scene, finds the colour blobs with OpenCV and broadcasts their pixels,
   untranslated, from a radio node at the camera
   (``agents.box_wire.ObserverPacket``). The thesis does not give the
   resolution it used; its pixel thresholds are read against this one.
 - Each robot's camera (``testbed.column_camera``, 192 x 144, lens 2.5 cm
-  up; thesis Sec. 3.1 and 5.1) sees the box with its red markers, the goal,
+  up; thesis Sec. 3.1 and 5.1; blurred and with colour noise, both
+  approximate) sees the box with its red markers, the goal,
   the room walls and the other robot, and runs at the 10 Hz control tick
   (the thesis' loop rate is not given: approximate).
 - Arena 1 is 12 x 11 ft and Arena 2 22 x 8 ft, with 2 m of free floor
@@ -69,11 +73,21 @@ from testbed.column_camera import ColumnCamera, Face, box_faces, render
 from testbed.platforms import KHEPERA_IV
 from testbed.recording import TrajectoryRecorder
 from testbed.world import World
-from tracker.observer import MARKER_BGR, NoiseBank, ObserverScene, corner_camera, find_blobs, render_scene
+from tracker.observer import (
+    MARKER_BGR,
+    NoiseBank,
+    ObserverScene,
+    corner_camera,
+    find_blobs,
+    mounted_camera,
+    render_scene,
+)
 
 INCH = 0.0254
 GOAL = 5  # pymunk collision type of the goal
 ARENAS = {1: (12 * 12 * INCH, 11 * 12 * INCH), 2: (22 * 12 * INCH, 8 * 12 * INCH)}
+ROOM_MARGIN_M = 2.0
+"""Free floor between each arena and the room's walls (approximate: the thesis names the room, not its size)."""
 BOX_BGR, GOAL_BGR, WALL_BGR, ROBOT_BGR = (60, 110, 150), (40, 200, 40), (170, 170, 170), (50, 50, 50)
 
 
@@ -90,6 +104,10 @@ class BoxParams(Strict):
     """Its mass (not in the thesis: a cardboard box, approximate)."""
     box_floor_friction: float = Field(0.4, ge=0)
     """Coulomb friction between box and floor (approximate)."""
+    box_friction_cells: int = Field(16, ge=1)
+    """The floor friction is spread over the box's footprint on a grid of this many cells along its length
+    (5 cm cells: 32 points), so the box pivots about a dragging end as a real one does; 1: all of it at the
+    centre, where the box can only turn about its centre (the model before; ``testbed.arena``)."""
     marker_m: float | None = None
     """Marker square's side: 4.5 in, and 6 in cubes in experiment C (the thesis: "larger", no size)."""
     goal_m: tuple[float, float] = (7.1 * INCH, 6.8 * INCH)
@@ -100,14 +118,32 @@ class BoxParams(Strict):
     """Stop when the box centre is this close to the goal in the Observer's image (B: 160, C: 40; D, E: 160)."""
     observer_height_m: float = Field(9.5 * 12 * INCH, gt=0)
     """The Observer camera's height above the floor (thesis: 9.5 ft)."""
+    observer_mount: Literal["room_corner", "room_edge", "outside_corner"] = "room_corner"
+    """Where the Observer hangs (thesis Sec. 3: "in a corner or an edge" of the room; Sec. 5.1: 9.5 ft above
+    the floor, 4 in from the ceiling). ``room_corner``: in the room's corner by the arena's lower-left corner;
+    ``room_edge``: at the middle of the room's wall along the arena's lower side. Both hang
+    ``observer_inset_m`` from the walls and are aimed so the arena sits centred in the image.
+    ``outside_corner``: the model before, ``observer_back_m`` out along the arena's diagonal, aimed at its
+    centre."""
+    observer_inset_m: float = Field(4 * INCH, ge=0)
+    """How far from the room's walls the camera hangs (the thesis gives 4 in from the ceiling; the same from
+    the walls is approximate)."""
     observer_back_m: float | None = None
-    """Camera offset outside the arena's corner (2.5 m for Arena 1, 3 m for Arena 2, so the floor is in view)."""
+    """``outside_corner`` only: the camera's offset outside the arena's corner along its diagonal (default
+    2.5 m for Arena 1, 3 m for Arena 2, the least that keeps the floor in view)."""
     observer_fps: float = Field(2.0, gt=0, le=30)
     """Frames the Observer segments and sends per second (the thesis does not say: approximate)."""
     observer_noise: float = Field(2.0, ge=0)
     """Gaussian pixel noise of the Observer's images (0-255 scale)."""
     control_period_s: float = Field(0.1, gt=0)
     """The pushers' control tick (and their cameras' frame period; approximate)."""
+    eye_blur_sigma_px: float = Field(0.5, ge=0)
+    """Blur of the Khepera's camera at 192 x 144, a Gaussian standing for a pixel's area (sigma 0.29 px for a
+    square pixel) and a lens spot of about a pixel. Neither the thesis nor a datasheet at hand gives it:
+    approximate. 0: sharp."""
+    eye_noise_std: float = Field(2.0, ge=0)
+    """Its colour noise, per pixel and channel (0-255 scale; approximate, the kernel's default camera noise).
+    0: none."""
     delta_tau_px: float = Field(30.0, gt=0)
     """Below this misalignment (Observer pixels) the robots push together, else they align the box first."""
     push_limits_s: tuple[float, float] = (4.0, 6.0)
@@ -165,7 +201,7 @@ class BoxTransportScenario:
         return ARENAS[2 if p.experiment == "C" else 1]
 
     def arena(self, p: BoxParams, movables: tuple[MovableObject, ...] = ()) -> Arena:
-        return Arena(area_m=self.arena_size(p), lines=False, table_margin_m=2.0, movables=movables)
+        return Arena(area_m=self.arena_size(p), lines=False, table_margin_m=ROOM_MARGIN_M, movables=movables)
 
     def settings(self, p: BoxParams) -> tuple[float, float | None, float]:
         marker = p.marker_m or (6 * INCH if p.experiment == "C" else 4.5 * INCH)
@@ -176,17 +212,30 @@ class BoxTransportScenario:
     def camera(self, p: BoxParams):
         _, _, back = self.settings(p)
         length, width = self.arena_size(p)
-        return corner_camera((0.0, 0.0, length, width), p.observer_height_m, back, width_px=1920, height_px=1080,
-                             hfov_deg=70.4, noise_std=p.observer_noise)
+        floor, lens = (0.0, 0.0, length, width), {"width_px": 1920, "height_px": 1080, "hfov_deg": 70.4,
+                                                   "noise_std": p.observer_noise}
+        if p.observer_mount == "outside_corner":
+            return corner_camera(floor, p.observer_height_m, back, **lens)
+        wall = -ROOM_MARGIN_M + p.observer_inset_m  # the room's lower and left walls, where the camera hangs
+        x = wall if p.observer_mount == "room_corner" else length / 2
+        return mounted_camera((x, wall, p.observer_height_m), floor, **lens)
 
     def check(self, p: BoxParams) -> None:
         if not 0 < p.push_limits_s[0] <= p.push_limits_s[1]:
             raise SpecError("params.push_limits_s", f"needs 0 < Tmin <= Tmax, got {list(p.push_limits_s)}")
         length, width = self.arena_size(p)
+        if p.observer_back_m is not None and p.observer_mount != "outside_corner":
+            raise SpecError("params.observer_back_m", "applies only with observer_mount = \"outside_corner\"")
+        if p.observer_inset_m >= ROOM_MARGIN_M:
+            raise SpecError("params.observer_inset_m", f"must be under the {ROOM_MARGIN_M} m of floor between the "
+                            "room's walls and the arena")
         px = self.camera(p).project(np.array([[0, 0, 0], [length, 0, 0], [length, width, 0], [0, width, 0]]))
         if not ((px >= 0) & (px < (1920, 1080))).all():
-            raise SpecError("params.observer_back_m", "the Observer does not see the whole arena from there; "
-                            "move it further back")
+            if p.observer_mount == "outside_corner":
+                raise SpecError("params.observer_back_m", "the Observer does not see the whole arena from there; "
+                                "move it further back")
+            raise SpecError("params.observer_mount", f"from the {p.observer_mount.replace('_', ' ')} the Observer "
+                            f"does not see the whole of Arena {2 if p.experiment == 'C' else 1}; try room_corner")
 
     @staticmethod
     def layout_rng(seed: int) -> np.random.Generator:
@@ -233,7 +282,8 @@ class BoxTransportScenario:
         marker_m, stop_px, _ = self.settings(p)
         box0, angle0, goal, poses = self.layout(p, self.layout_rng(run.seed))
         outline = tuple(map(tuple, rectangle((0, 0), p.box_length_m, p.box_width_m, 0.0)))
-        arena = self.arena(p, (MovableObject("box", outline, box0, angle0, p.box_mass_kg, p.box_floor_friction),))
+        arena = self.arena(p, (MovableObject("box", outline, box0, angle0, p.box_mass_kg, p.box_floor_friction,
+                                                   p.box_friction_cells),))
         world = World(arena, run.seed)
         box = world.movables["box"]
         goal_corners = rectangle(goal, *p.goal_m, 0.0)
@@ -259,7 +309,7 @@ class BoxTransportScenario:
         statics = [Face(tuple(a), tuple(b), 0.5, WALL_BGR) for a, b in arena.wall_segments()]
         statics += [Face(tuple(goal_corners[k]), tuple(goal_corners[(k + 1) % 4]), p.goal_height_m, GOAL_BGR)
                     for k in range(4)]
-        eye = ColumnCamera()
+        eye = ColumnCamera(noise_std=p.eye_noise_std, blur_sigma_px=p.eye_blur_sigma_px)
         agents = []
         for robot in world.robots:
             agent = make_agent("box_pusher")
