@@ -108,6 +108,9 @@ class Observation:
     fiducials: tuple[tuple[int, float, float, float], ...] | None = ()
     """(id, distance_m, bearing_rad, orientation_rad) of each marker a fiducial camera decodes; None when
     the camera reports a failure."""
+    camera_pan_rad: float | None = None
+    """Where a pan-tilt camera points, counter-clockwise from its rest direction, on robots that carry one
+    (seed 004's leader: its marker camera, whose rest direction is straight back)."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,9 @@ class Action:
     """Left and right wheel angular speed in rad/s; clipped to the platform's limit."""
     tx: tuple[TxFrame, ...] = ()
     leds: tuple[int, ...] | None = None
+    camera_pan_rad_s: float = 0.0
+    """Pan rate for a pan-tilt camera, counter-clockwise positive, held until the next tick (clipped to the
+    unit's top speed; it stops at the ends of its range). Ignored on robots without one."""
 
 
 STOP = Action()

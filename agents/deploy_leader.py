@@ -88,6 +88,12 @@ class DeployLeaderParams(ControllerParams):
     laser_range_m: float = 8.0
     laser_fov_deg: float = 180.0
     inflate_m: float = 0.35
+    search_pan_rad_s: float = math.radians(20.0)
+    """How fast the marker camera pans to find a lost marker (the paper: "slowly"; approximate)."""
+    track_gain_1_s: float = 3.0
+    """Pan rate per radian of the marker's offset from the image's centre while tracking it (approximate)."""
+    pan_limit_rad: float = math.radians(100.0)
+    """The pan unit's range either side of straight back (Sony EVI-D30)."""
 
 
 class DeployLeaderAgent:
@@ -118,6 +124,8 @@ class DeployLeaderAgent:
         self.home_reached = False
         self.waiting_since: float | None = None
         self.relocalizations, self.crowded_scans = 0, 0
+        self.sweep, self.searches = 0.0, 0
+        """The marker camera's search: its direction (0: not searching), and how many searches so far."""
         self.recent: list[tuple[float, int, tuple[float, float, float]]] = []
         """The last half second's marker estimates: averaged while assisting, to see through their noise."""
         self.angles = np.radians(np.linspace(-p.laser_fov_deg / 2, p.laser_fov_deg / 2, 37))
@@ -167,6 +175,7 @@ class DeployLeaderAgent:
                             for k, o in self.outcome.items()},
                 "plans": self.plans, "replans": self.replans, "plan_failures": self.plan_failures,
                 "relocalizations": self.relocalizations, "crowded_scans": self.crowded_scans,
+                "marker_searches": self.searches,
                 "pose": [float(v) for v in self.pose], "malformed": self.malformed}
 
     def step(self, obs: Observation) -> Action:
@@ -188,7 +197,36 @@ class DeployLeaderAgent:
                 self.recent.append((t, marker_id, self.estimate[marker_id]))
             self.recent = [r for r in self.recent if t - r[0] <= 0.5]
         wheels = getattr(self, "_" + self.state)(obs, t)
-        return Action(wheels=wheels, tx=tuple(self.tx))
+        return Action(wheels=wheels, tx=tuple(self.tx), camera_pan_rad_s=self.aim(obs, t))
+
+    def aim(self, obs: Observation, t: float) -> float:
+        """The marker camera's pan rate: keep the robot being led or assisted centred in the image; once its
+        marker has been out of view for half a second, sweep slowly towards where it was last estimated, end
+        to end of the unit's range, until it shows again (Sec. VII-D: the leader "having to slowly pan its
+        camera to find it again"). With no robot to watch the camera returns to straight back."""
+        pan = obs.camera_pan_rad
+        if pan is None:
+            return 0.0  # a fixed camera
+        robot = self.queue[0] if self.queue and self.state in ("navigate", "assist") else None
+        if robot is None:
+            self.sweep = 0.0
+            return -self.p.track_gain_1_s * pan
+        for marker_id, _, bearing, _ in obs.fiducials or ():
+            if marker_id == robot:
+                self.sweep = 0.0
+                return self.p.track_gain_1_s * math.remainder(bearing - math.pi - pan, math.tau)
+        seen = self.last_seen.get(robot)
+        if seen is not None and t - seen <= 0.5:
+            return 0.0  # a frame or two without it: hold
+        if not self.sweep:
+            self.searches += 1
+            est = self.estimate.get(robot)
+            off = 1.0 if est is None else math.remainder(
+                math.atan2(est[1] - self.pose[1], est[0] - self.pose[0]) - self.pose[2] - math.pi - pan, math.tau)
+            self.sweep = 1.0 if off >= 0 else -1.0
+        if abs(pan) >= self.p.pan_limit_rad - 1e-3 and self.sweep * pan > 0:
+            self.sweep = -self.sweep  # the end of the range: sweep back
+        return self.sweep * self.p.search_pan_rad_s
 
     def odometry(self, obs: Observation) -> None:
         steps = np.asarray(obs.wheel_steps, float)

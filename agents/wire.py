@@ -59,6 +59,16 @@ def _floats(obj: dict, key: str) -> tuple[float, ...]:
     return tuple(float(v) for v in value)
 
 
+def _number(obj: dict, key: str, default: float | None = None) -> float | None:
+    """A finite number under ``key`` (``default`` when absent)."""
+    if key not in obj:
+        return default
+    value = obj[key]
+    if not isinstance(value, int | float) or isinstance(value, bool) or not abs(value) < 1e6:
+        raise WireError(f"{key}: expected a finite number")
+    return float(value)
+
+
 def _hex(value: Any, key: str) -> bytes:
     if not isinstance(value, str):
         raise WireError(f"{key}: expected a hex string")
@@ -84,6 +94,8 @@ def encode_observation(robot: int, obs: Observation) -> bytes:
     if obs.fiducials is None or obs.fiducials:
         obj["fiducials"] = None if obs.fiducials is None else [[int(i), float(d), float(b), float(o)]
                                                                for i, d, b, o in obs.fiducials]
+    if obs.camera_pan_rad is not None:
+        obj["camera_pan_rad"] = float(obs.camera_pan_rad)
     if obs.camera is not None:
         height, width, channels = np.shape(obs.camera)
         obj["camera"] = {"height_px": height, "width_px": width, "channels": channels, "encoding": "bgr8"}
@@ -141,16 +153,20 @@ def decode_observation(data: bytes, attachment: bytes | None = None) -> tuple[in
             fiducials = tuple((m[0], *_floats({"fiducials": m[1:]}, "fiducials")) for m in marks)
         else:
             raise WireError("fiducials: expected null or [id, distance_m, bearing_rad, orientation_rad] lists")
+    pan = _number(obj, "camera_pan_rad")
     return _int(obj, "robot"), Observation(t_s=t, tick=_int(obj, "tick"), proximity=_floats(obj, "proximity"),
                                            floor=_floats(obj, "floor"), wheel_steps=(steps[0], steps[1]),
                                            rx=tuple(frames), neighbours=seen, laser=laser, fiducials=fiducials,
-                                           camera=_image(obj, attachment))
+                                           camera=_image(obj, attachment), camera_pan_rad=pan)
 
 
 def encode_action(robot: int, tick: int, action: Action) -> bytes:
-    return _dumps({"v": VERSION, "robot": robot, "tick": tick, "wheels": [float(w) for w in action.wheels],
-                   "tx": [{"payload": f.payload.hex(), "destination": f.destination} for f in action.tx],
-                   "leds": None if action.leds is None else list(action.leds)})
+    obj = {"v": VERSION, "robot": robot, "tick": tick, "wheels": [float(w) for w in action.wheels],
+           "tx": [{"payload": f.payload.hex(), "destination": f.destination} for f in action.tx],
+           "leds": None if action.leds is None else list(action.leds)}
+    if action.camera_pan_rad_s:
+        obj["camera_pan_rad_s"] = float(action.camera_pan_rad_s)
+    return _dumps(obj)
 
 
 def decode_action(data: bytes) -> tuple[int, int, Action]:
@@ -172,8 +188,10 @@ def decode_action(data: bytes) -> tuple[int, int, Action]:
     leds = obj.get("leds")
     if leds is not None and (not isinstance(leds, list) or not all(isinstance(v, int) for v in leds)):
         raise WireError("leds: expected null or a list of integers")
+    pan = _number(obj, "camera_pan_rad_s", 0.0)
     return _int(obj, "robot"), _int(obj, "tick"), Action(wheels=(wheels[0], wheels[1]), tx=tuple(frames),
-                                                         leds=None if leds is None else tuple(leds))
+                                                         leds=None if leds is None else tuple(leds),
+                                                         camera_pan_rad_s=pan)
 
 
 MAX_REPORT_BYTES = 64 << 20

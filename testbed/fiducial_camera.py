@@ -7,11 +7,14 @@ average (Gaussian, sigma 0.075 m gives a mean absolute error of 6 cm), and
 detection is reliable up to about 2.1 m and falls off quickly beyond
 (Sec. VII-C, Fig. 5): probability ``p_near`` up to ``reliable_m``, then a
 Gaussian fall with ``falloff_m``. The camera faces backwards (it is
-mounted to the rear so the leader can drive forward while assisting);
-the pan-tilt unit is taken to cover ``field_deg`` behind the robot without
-the time panning takes (approximate). A marker is seen only with a clear
-line of sight (no wall between camera and marker). Bearing and orientation
-errors are approximate.
+mounted to the rear so the leader can drive forward while assisting) on a
+pan-tilt unit (``testbed.pan_tilt``): it sees ``field_deg`` (the camera's
+own 48.8 degrees) around where the unit points, so a leader that loses a
+marker has to pan to find it again, as the paper's did. With ``pan_rad``
+None the model before: ``field_deg`` (200) behind the robot at once, as if
+panning took no time. A marker is seen only with a clear line of sight (no
+wall between camera and marker). Bearing and orientation errors are
+approximate.
 """
 
 from __future__ import annotations
@@ -46,14 +49,15 @@ class FiducialCamera:
 
     def detect(self, space: pymunk.Space, pose: tuple[float, float, float],
                targets: dict[int, tuple[float, float, float]], query: pymunk.ShapeFilter,
-               rng: np.random.Generator) -> tuple[tuple[int, float, float, float], ...]:
-        """(id, distance, bearing from the leader's heading, target heading relative to the line of sight)."""
+               rng: np.random.Generator, pan_rad: float = 0.0) -> tuple[tuple[int, float, float, float], ...]:
+        """(id, distance, bearing from the leader's heading, target heading relative to the line of sight),
+        for the markers within ``field_deg`` of the camera's axis: straight back, turned by ``pan_rad``."""
         x, y, heading = pose
         found = []
         for marker_id, (tx, ty, th) in sorted(targets.items()):
             d = math.hypot(tx - x, ty - y)
             bearing = math.remainder(math.atan2(ty - y, tx - x) - heading, math.tau)
-            if abs(math.remainder(bearing - math.pi, math.tau)) > math.radians(self.field_deg) / 2:
+            if abs(math.remainder(bearing - math.pi - pan_rad, math.tau)) > math.radians(self.field_deg) / 2:
                 continue
             draw = rng.random()
             if draw >= self.detection_probability(d) or self._blocked(space, (x, y), (tx, ty), query):

@@ -10,6 +10,7 @@ import pymunk
 from agents.api import Action, Observation, RxFrame
 from testbed.arena import ROBOT, Arena
 from testbed.drive import DifferentialDrive, DriveModel, DriveTable
+from testbed.pan_tilt import PanTiltUnit
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.sensors import FloorSensors, ProximitySensors, WheelEncoders
@@ -47,6 +48,8 @@ class Robot:
         self.counters = RobotCounters()
         self.alive = True
         self.leds: tuple[int, ...] | None = None
+        self.pan_tilt: PanTiltUnit | None = None
+        """A pan-tilt camera mount, on robots that carry one (``testbed.pan_tilt``)."""
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -67,11 +70,14 @@ class Robot:
             floor=tuple(self.floor.readings(self.arena, x, y, heading)),
             wheel_steps=self.encoders.counts(self.drive.wheel_angle_rad),
             rx=rx,
+            camera_pan_rad=None if self.pan_tilt is None else self.pan_tilt.angle_at(t_s),
         )
 
-    def act(self, action: Action) -> None:
+    def act(self, action: Action, t_s: float = 0.0) -> None:
         self.drive.command(*action.wheels)
         self.leds = action.leds
+        if self.pan_tilt is not None:
+            self.pan_tilt.command(t_s, action.camera_pan_rad_s)
 
     def stop(self) -> None:
         """A dead robot: wheels stop for good, the body stays as an obstacle."""

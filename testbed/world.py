@@ -334,7 +334,7 @@ class World:
             if robot.id in self.extra_sensors:
                 obs = replace(obs, **{k: read(self.env.now) for k, read in self.extra_sensors[robot.id].items()})
             action: Action = agent.step(obs)
-            robot.act(action)
+            robot.act(action, self.env.now)
             for frame in action.tx:
                 if self.radio is None:
                     self.unsent_frames += 1

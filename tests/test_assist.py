@@ -19,7 +19,9 @@ from runs.spec import RecordSpec, RunSpec
 from testbed.arena import WALL, Arena
 from testbed.fiducial_camera import FiducialCamera
 from testbed.laser import LaserScanner
-from testbed.platforms import AMIGOBOT
+from testbed.pan_tilt import EVI_D30, PanTiltUnit
+from testbed.platforms import AMIGOBOT, PIONEER
+from testbed.world import World
 
 MAP = Arena(area_m=SIZE_M, lines=False, table_margin_m=0.0, walls=WALLS).wall_segments()
 
@@ -75,6 +77,59 @@ def test_marker_camera_range_line_of_sight_and_rear_field():
     found = [camera.detect(space, (6.0, 0.0, math.pi), {1: (7.2, 0.0, 0.0)}, query, rng) for _ in range(400)]
     errors = [abs(f[0][1] - 1.2) for f in found if f]
     assert 0.04 < np.mean(errors) < 0.08  # the paper's 6 cm average distance error
+
+
+def test_the_pan_tilt_unit_pans_at_its_top_speed_at_most_and_stops_at_the_ends():
+    unit = PanTiltUnit(EVI_D30)
+    unit.command(0.0, math.radians(200.0))  # asked for more than the EVI-D30's 80 degrees/s
+    assert math.degrees(unit.angle_at(1.0)) == pytest.approx(80.0)
+    assert math.degrees(unit.angle_at(5.0)) == pytest.approx(100.0)  # held at the end of its range
+    unit.command(5.0, -math.radians(20.0))
+    assert math.degrees(unit.angle_at(7.5)) == pytest.approx(50.0)
+    assert math.degrees(unit.moved_rad) == pytest.approx(100.0)
+
+
+def test_the_narrow_marker_camera_sees_only_where_it_is_panned():
+    space, rng, query = pymunk.Space(), np.random.default_rng(0), pymunk.ShapeFilter()
+    camera = FiducialCamera(field_deg=EVI_D30.hfov_deg)
+    left = (6.0, 1.5, 0.0)  # 1.5 m to the left of a leader at the origin facing +x: bearing +90 degrees
+    assert not any(camera.detect(space, (6.0, 0.0, 0.0), {1: left}, query, rng, pan_rad=0.0) for _ in range(50))
+    seen = [camera.detect(space, (6.0, 0.0, 0.0), {1: left}, query, rng, pan_rad=-math.pi / 2) for _ in range(50)]
+    assert sum(map(bool, seen)) > 45 and abs(seen[0][0][2] - math.pi / 2) < 0.1  # bearing still robot-frame
+    wide = FiducialCamera()  # the model before: 200 degrees behind at once, pan or not
+    assert any(wide.detect(space, (6.0, 0.0, 0.0), {1: (5.0, 1.5, 0.0)}, query, rng) for _ in range(5))
+
+
+def first_sighting_s(marker_camera: str) -> float:
+    """A leader with a robot to lead 1.5 m away, 80 degrees off straight back on its right (outside the
+    pan-tilt camera's 24.4 degree half field at rest): when does it first see the marker?"""
+    from agents.deploy_leader import DeployLeaderAgent
+
+    world = World(Arena(area_m=(6.0, 6.0), lines=False, table_margin_m=0.0), seed=2)
+    leader = world.add_robot(PIONEER, (3.0, 3.0, 0.0))
+    angle = math.pi - math.radians(80.0)  # bearing -100 degrees: behind, on the right
+    world.add_robot(AMIGOBOT, (3.0 + 1.5 * math.cos(-angle), 3.0 + 1.5 * math.sin(-angle), 0.0))
+    agent = DeployLeaderAgent()
+    walls = [list(map(list, w)) for w in world.arena.wall_segments()]
+    world.add_agent(leader, agent, {"walls": walls, "bounds_m": [0.0, 0.0, 6.0, 6.0], "home": [3.0, 3.0, 0.0],
+                                    "team": [{"id": 1, "target": [1.0, 1.0], "assist": [2.0, 1.5]}],
+                                    "retries": 1000},  # no radio here: unanswered messages must not end it
+                    phase_s=0.0)
+    ASSIST._leader_sensors(world, leader, ASSIST.Params(marker_camera=marker_camera))
+    world.at(0.05, lambda t: agent.begin(t))  # Start: lead robot 1
+    world.run(0.15)
+    while agent.last_seen[1] is None and world.env.now < 20.0:
+        world.run(world.env.now + 0.1)
+    return math.inf if agent.last_seen[1] is None else agent.last_seen[1]
+
+
+def test_a_leader_that_cannot_see_its_robot_pans_slowly_until_it_does():
+    """The hand computation: the marker shows once the camera's axis is within 24.4 degrees of it, at
+    80 - 24.4 = 55.6 degrees of pan; sweeping at 20 degrees/s from the first tick after Start (0.1 s) that
+    takes 2.78 s, so the first sighting is at the tick at or after 2.88 s (ticks every 0.1 s; the marker is
+    found with probability 0.98 per frame). The model before sees it on the first tick."""
+    assert 2.85 <= first_sighting_s("pan_tilt") <= 3.3
+    assert first_sighting_s("wide") <= 0.15
 
 
 def test_messages_round_trip_and_reject_garbage():

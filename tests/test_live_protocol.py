@@ -222,9 +222,10 @@ def test_every_observation_field_round_trips_exactly_images_included():
     for fiducials in (((3, 1.25, -0.5, 0.1),), None):
         obs = Observation(t_s=1.5, tick=3, proximity=(0.1,), floor=(), wheel_steps=(1, 2),
                           neighbours=((-1, 0.05, 0.3), (2, 0.08, -1e-9)), laser=(0.5, 8.0, 1 / 3), fiducials=fiducials,
-                          camera=image)
+                          camera=image, camera_pan_rad=1 / 3)
         robot, back = decode_observation(encode_observation(4, obs), image_attachment(obs))
         assert robot == 4 and np.array_equal(back.camera, image)
         assert (back.neighbours, back.laser, back.fiducials) == (obs.neighbours, obs.laser, obs.fiducials)
+        assert back.camera_pan_rad == obs.camera_pan_rad
     with pytest.raises(WireError, match="camera"):
         decode_observation(encode_observation(4, obs), image_attachment(obs)[:-1])

@@ -52,10 +52,11 @@ def test_every_schema_is_a_valid_json_schema():
 def test_encoded_observations_and_actions_validate():
     obs = Observation(t_s=0.3, tick=7, proximity=(67.19, 4095.0), floor=(1000.0,), wheel_steps=(-3, 12),
                       rx=(RxFrame(b"\x00\xff", 3, -61.0, 0.25),), neighbours=((2, 0.1, -0.2),), laser=(1.0, 2.0),
-                      fiducials=((4, 1.0, 0.5, 0.1),))
+                      fiducials=((4, 1.0, 0.5, 0.1),), camera_pan_rad=-0.75)
     assert valid("observation", encode_observation(2, obs))
     assert valid("observation", encode_observation(2, Observation(0.0, 0, (), (), (0, 0), fiducials=None)))
     assert valid("action", encode_action(2, 7, Action(wheels=(1.5, -2.25), tx=(TxFrame(b"ab", 5),), leds=(1, 0))))
+    assert valid("action", encode_action(0, 7, Action(wheels=(0.0, 0.0), camera_pan_rad_s=0.35)))
 
 
 @pytest.mark.parametrize("payload", [
@@ -67,6 +68,8 @@ def test_encoded_observations_and_actions_validate():
     {"v": 2, "robot": 0, "tick": 1, "wheels": [1.0, 1.0], "tx": [{"payload": "ab", "destination": 70000}]},
     {"v": 2, "robot": 0, "tick": 1, "wheels": [1.0, 1.0], "tx": [{"payload": "", "destination": 1}] * 17},
     {"v": 2, "robot": 0, "tick": 1, "wheels": [1.0, 1.0], "leds": [1.5]},
+    {"v": 2, "robot": 0, "tick": 1, "wheels": [1.0, 1.0], "camera_pan_rad_s": "left"},
+    {"v": 2, "robot": 0, "tick": 1, "wheels": [1.0, 1.0], "camera_pan_rad_s": 2e6},
 ])
 def test_actions_the_schema_refuses_the_decoder_refuses(payload):
     assert not valid("action", payload)
@@ -76,7 +79,8 @@ def test_actions_the_schema_refuses_the_decoder_refuses(payload):
 
 @pytest.mark.parametrize("change", [
     {"wheel_steps": [1]}, {"tick": "3"}, {"neighbours": [[1, 0.1]]}, {"fiducials": [[1, 0.1, 0.2]]},
-    {"laser": ["far"]}, {"camera": {"height_px": 2, "width_px": 2, "channels": 3, "encoding": "bgr8"}},
+    {"laser": ["far"]}, {"camera_pan_rad": "rear"}, {"camera_pan_rad": None},
+    {"camera": {"height_px": 2, "width_px": 2, "channels": 3, "encoding": "bgr8"}},
 ])
 def test_observations_the_schema_refuses_the_decoder_refuses(change):
     good = json.loads(encode_observation(0, Observation(0.0, 0, (1.0,), (1.0,), (0, 0))))

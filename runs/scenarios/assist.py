@@ -15,7 +15,9 @@ range of the leader.
 
 Sensors: the leader's laser (``testbed.laser``, SICK LMS200-like) and rear
 marker camera (``testbed.fiducial_camera``, the paper's measured range and
-accuracy); the simple robots' crude camera (``testbed.onboard_camera`` at
+accuracy) on a pan-tilt unit it turns to keep the marker in view and pans
+slowly to find it again (``testbed.pan_tilt``: Sony EVI-D30 figures; the
+paper names no camera); the simple robots' crude camera (``testbed.onboard_camera`` at
 160 x 120 with a 55 degree field, CMUcam-like: approximate). All talk over
 the testbed's radio (the paper used an ad hoc wireless network; this radio
 does not attenuate through walls). An operator node at home sends Start.
@@ -63,6 +65,7 @@ from testbed.arena import Arena
 from testbed.fiducial_camera import FiducialCamera
 from testbed.laser import LaserScanner
 from testbed.onboard_camera import OnboardCamera, render
+from testbed.pan_tilt import EVI_D30, PanTiltUnit
 from testbed.platforms import AMIGOBOT, PIONEER
 from testbed.recording import TrajectoryRecorder
 from testbed.world import World
@@ -112,6 +115,13 @@ class AssistParams(Strict):
     camera: OnboardCamera = OnboardCamera(width_px=160, height_px=120, hfov_deg=55.0, height_m=0.25, offset_m=0.12,
                                           noise_std=2.0)
     """The simple robots' crude CMUcam-like camera (approximate)."""
+    marker_camera: Literal["pan_tilt", "wide"] = "pan_tilt"
+    """The leader's marker camera: ``pan_tilt``, a 48.8 degree camera on a pan-tilt unit that the leader
+    turns to keep the marker in view and pans slowly to find it again (Sec. VII-D; ``testbed.pan_tilt``,
+    Sony EVI-D30 figures); ``wide``, the model before: 200 degrees behind the leader at once."""
+    search_pan_deg_s: float = Field(20.0, gt=0, le=80)
+    """How fast the leader pans to find a lost marker (the paper: "slowly"; approximate, within the
+    EVI-D30's 3.3 to 80 degrees/s)."""
 
 
 class AssistScenario:
@@ -131,6 +141,7 @@ class AssistScenario:
         "plans": "Paths the leader planned",
         "relocalizations": "Wide-search relocalizations after diagnosed drift",
         "crowded_scans": "Laser scans the leader's matcher set aside (too many readings off the map)",
+        "marker_searches": "Times the leader panned its marker camera to find a lost marker",
         "leader_localization_error_m": "Distance between the leader's own estimate of its position and the truth",
         "malformed_frames": "Radio frames the robots could not decode and dropped"}
     robot_columns: ClassVar[dict[str, str]] = {
@@ -176,7 +187,8 @@ class AssistScenario:
         world.add_agent(leader, lead, {"walls": [list(map(list, w)) for w in arena.wall_segments()],
                                        "bounds_m": [0.0, 0.0, *SIZE_M], "home": list(HOME), "team": team,
                                        "command_s": p.command_s, "tolerance_m": p.tolerance_m,
-                                       "close_enough_m": p.close_enough_m})
+                                       "close_enough_m": p.close_enough_m,
+                                       "search_pan_rad_s": math.radians(p.search_pan_deg_s)})
         cam = p.camera
         camera_params = {"width_px": cam.width_px, "height_px": cam.height_px, "hfov_deg": cam.hfov_deg,
                          "camera_height_m": cam.height_m, "camera_offset_m": cam.offset_m,
@@ -222,7 +234,10 @@ class AssistScenario:
         return image
 
     def _leader_sensors(self, world: World, leader, p: AssistParams) -> None:
-        laser, fiducial = LaserScanner(), FiducialCamera()
+        laser = LaserScanner()
+        fiducial = FiducialCamera(field_deg=EVI_D30.hfov_deg) if p.marker_camera == "pan_tilt" else FiducialCamera()
+        if p.marker_camera == "pan_tilt":
+            leader.pan_tilt = PanTiltUnit(EVI_D30)
         laser_rng = world.streams.get("robot/0/laser")
         marker_rng = world.streams.get("robot/0/fiducials")
         world.add_sensor(leader, "laser",
@@ -233,7 +248,8 @@ class AssistScenario:
             if t_s >= camera_dead_at:
                 return None
             targets = {r.id: r.pose for r in world.robots[1:]}
-            return fiducial.detect(world.space, leader.pose, targets, leader.query_filter, marker_rng)
+            pan = 0.0 if leader.pan_tilt is None else leader.pan_tilt.angle_at(t_s)
+            return fiducial.detect(world.space, leader.pose, targets, leader.query_filter, marker_rng, pan)
         world.add_sensor(leader, "fiducials", markers)
 
     def _faults(self, world: World, network: RadioNetwork, p: AssistParams, simples: list) -> None:
@@ -291,6 +307,7 @@ class AssistScenario:
                    "failures": ";".join(f"{e[1]}@{e[2]}" for e in failures),
                    "replans": leader["replans"], "plans": leader["plans"],
                    "relocalizations": leader["relocalizations"], "crowded_scans": leader["crowded_scans"],
+                   "marker_searches": leader["marker_searches"],
                    "leader_localization_error_m": math.dist(leader["pose"][:2], world.robots[0].pose[:2]),
                    "malformed_frames": leader["malformed"] + sum(r["malformed"] for r in reports)}
         robots.insert(0, robot_row(world.robots[0], self.robot_columns, {"role": "leader"}))
