@@ -44,7 +44,7 @@ to 3 s): they are approximate, and parameters.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -69,6 +69,10 @@ class DeployLeaderParams(ControllerParams):
     """The leader's start pose [x, y, heading]."""
     team: list
     """[{"id", "target", "assist"}, ...] in deployment order."""
+    next_teams: list = field(default_factory=list)
+    """A campaign's later teams, in order, each like ``team``: back home after a team's mission, the leader
+    takes the next one and waits for Start again (the paper: it "returns to its home position to pick up
+    another team")."""
     v_m_s: float = 0.3
     too_close_m: float = 0.8
     home_radius_m: float = 0.8
@@ -105,20 +109,20 @@ class DeployLeaderAgent:
                             inflate_m=float(p.inflate_m))
         self.home = tuple(p.home)
         self.pose = tuple(p.home)
-        self.team = [dict(member) for member in p.team]  # {"id", "target", "assist"}
-        self.queue = [m["id"] for m in self.team]
-        self.targets = {m["id"]: tuple(m["target"]) for m in self.team}
-        self.assists = {m["id"]: tuple(m["assist"]) for m in self.team}
+        self.next_teams = [list(team) for team in p.next_teams]
+        self.team_index = -1
+        self.targets: dict[int, tuple[float, float]] = {}
+        self.assists: dict[int, tuple[float, float]] = {}
+        self.outcome: dict[int, dict] = {}
+        self.last_seen: dict[int, float | None] = {}
+        self.take_team(p.team)
         self.state, self.t_state = "wait", 0.0
         self.sequence, self.pending = 0, {}
         self.last_steps = None
         self.path: list[tuple[float, float]] = []
         self.events: list[tuple[float, str, int]] = []
         """(t, event, robot) in order: failures, recoveries, deployments, for the run's tables."""
-        self.outcome: dict[int, dict] = {m["id"]: {"deployed": False, "failure": "", "sdn_s": None, "done_s": None,
-                                                    "chained": False, "messages_ok": True} for m in self.team}
         self.drift_count, self.stall_count, self.residual = 0, 0, 0.0
-        self.last_seen = {k: None for k in self.queue}
         self.estimate: dict[int, tuple[float, float, float]] = {}
         self.malformed, self.plans, self.replans, self.plan_failures = 0, 0, 0, 0
         self.home_reached = False
@@ -129,6 +133,17 @@ class DeployLeaderAgent:
         self.recent: list[tuple[float, int, tuple[float, float, float]]] = []
         """The last half second's marker estimates: averaged while assisting, to see through their noise."""
         self.angles = np.radians(np.linspace(-p.laser_fov_deg / 2, p.laser_fov_deg / 2, 37))
+
+    def take_team(self, team: list) -> None:
+        """The next team to deploy: its robots queue up, each with its target and assist point."""
+        self.team_index += 1
+        self.team = [dict(member) for member in team]  # {"id", "target", "assist"}
+        self.queue = [m["id"] for m in self.team]
+        for m in self.team:
+            self.targets[m["id"]], self.assists[m["id"]] = tuple(m["target"]), tuple(m["assist"])
+            self.outcome[m["id"]] = {"deployed": False, "failure": "", "sdn_s": None, "done_s": None,
+                                     "chained": False, "messages_ok": True, "team": self.team_index}
+            self.last_seen[m["id"]] = None
 
     # --- messaging ------------------------------------------------------------------------------
     def send(self, to: int, kind: int, t: float, **fields) -> None:
@@ -169,7 +184,8 @@ class DeployLeaderAgent:
         """The mission as the leader saw it, for the scenario's loop functions (``state``) and its metrics
         (JSON: the outcome by robot id as a string)."""
         number = lambda v: None if v is None else float(v)  # noqa: E731
-        return {"state": self.state, "home_reached": bool(self.home_reached),
+        return {"state": self.state, "home_reached": bool(self.home_reached), "team_index": self.team_index,
+                "teams_left": len(self.next_teams),
                 "events": [[float(t), kind, int(robot)] for t, kind, robot in self.events],
                 "outcome": {str(k): {**o, "sdn_s": number(o["sdn_s"]), "done_s": number(o["done_s"])}
                             for k, o in self.outcome.items()},
@@ -452,5 +468,16 @@ class DeployLeaderAgent:
             return wheels
         self.home_reached = True
         self.events.append((t, "home", -1))
-        self.go("done", t)
+        fatal = any(kind in ("leader_camera_failure", "communication_failure") for _, kind, _ in self.events)
+        self.go("face_home" if self.next_teams and not fatal else "done", t)
+        return (0.0, 0.0)
+
+    def _face_home(self, obs: Observation, t: float):
+        """A campaign, back home: turn to the home heading, where the next team lines up behind, then take
+        that team and wait for Start."""
+        err = math.remainder(self.home[2] - self.pose[2], math.tau)
+        if abs(err) > 0.05:
+            return self.spec.wheel_speeds(0.0, max(-0.6, min(0.6, 1.5 * err)))
+        self.take_team(self.next_teams.pop(0))
+        self.go("wait", t)
         return (0.0, 0.0)

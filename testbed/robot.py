@@ -79,6 +79,15 @@ class Robot:
         if self.pan_tilt is not None:
             self.pan_tilt.command(t_s, action.camera_pan_rad_s)
 
+    def carry_to(self, pose: tuple[float, float, float]) -> None:
+        """Put the robot down at ``pose``, at rest, as a person does who carries it there (seed 004's
+        operators line each team up behind the leader by hand)."""
+        self.body.position, self.body.angle = pose[:2], pose[2]
+        self.body.velocity, self.body.angular_velocity = (0.0, 0.0), 0.0
+        if self.drive.control is not None:
+            self.drive.control.position = pose[:2]
+        self.space.reindex_shapes_for_body(self.body)
+
     def stop(self) -> None:
         """A dead robot: wheels stop for good, the body stays as an obstacle."""
         self.alive = False

@@ -14,8 +14,8 @@ from agents.deploy_wire import ACK, ADP, CMD, LDN, RTW, SDN, SNDR, START, Messag
 from agents.planner import GridMap
 from agents.scan_match import match, predicted_ranges
 from runs.cli import main
-from runs.scenarios.assist import ASSIST, DOORWAY_BLOCK, SIZE_M, WALLS
-from runs.spec import RecordSpec, RunSpec
+from runs.scenarios.assist import ASSIST, DEPOT, DOORWAY_BLOCK, SITES, SIZE_M, WALLS
+from runs.spec import RecordSpec, RunSpec, SpecError
 from testbed.arena import WALL, Arena
 from testbed.fiducial_camera import FiducialCamera
 from testbed.laser import LaserScanner
@@ -236,3 +236,28 @@ def test_a_fault_without_a_time_is_refused(tmp_path, capsys):
 def test_doorway_block_is_inside_the_lower_left_doorway():
     xs, ys = zip(*DOORWAY_BLOCK, strict=True)
     assert 2.5 <= min(xs) < max(xs) <= 3.5 and min(ys) < 3.0 < max(ys)
+
+
+def test_a_campaign_numbers_its_teams_and_refuses_more_robots_than_the_depot_holds():
+    teams = ASSIST.teams(ASSIST.Params(assignment=4, campaign=(1, 5)))
+    assert [[m["id"] for m in team] for team in teams] == [[1, 2], [3], [4, 5]]
+    with pytest.raises(SpecError, match=r"params.campaign: its later teams have 14 robots; the depot holds 12"):
+        ASSIST.check(ASSIST.Params(campaign=(4, 5, 6, 4, 5, 6, 4)))
+
+
+def test_a_campaign_takes_its_teams_out_one_after_another():
+    """Two single-robot teams: the second waits in the depot, is lined up behind the leader once it is home
+    again, and is deployed; the first stays where it was deployed."""
+    p = ASSIST.Params(assignment=0, campaign=(3,))
+    result = ASSIST.run(RunSpec("0000", 0, "assist", 0, 5, 900.0, p, RecordSpec(trajectories=True)))
+    m, robots = result.metrics, {r["robot"]: r for r in result.robots}
+    assert m["teams"] == 2 and m["team_size"] == 2 and m["leader_home"]
+    assert (robots[1]["team"], robots[2]["team"], robots[2]["team_size"]) == (0, 1, 1)
+    rows = np.array(result.trajectories, dtype=float)
+    second = rows[rows[:, 1] == 2]
+    assert math.dist(second[0, 2:4], DEPOT[0][:2]) < 0.05  # it waited in the depot
+    moved = second[np.hypot(second[:, 2] - DEPOT[0][0], second[:, 3] - DEPOT[0][1]) > 0.5]
+    assert len(moved)
+    first = rows[(rows[:, 1] == 1) & (rows[:, 0] == moved[0, 0])][0]
+    assert robots[1]["deployed"] and math.dist(first[2:4], SITES["corridor"][0]) < 0.5  # out after the first
+    assert robots[2]["deployed"] and robots[2]["final_error_m"] < 0.5

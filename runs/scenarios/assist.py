@@ -35,6 +35,15 @@ reveals: a failure the leader cannot diagnose),
 ``radio`` (the leader's radio dies), ``blocked_doorway`` (an unmapped box
 stands in the first doorway of the route from the start).
 
+Campaigns (``campaign``): the paper ran its 61 deployments one team after
+another, leaving the consequences of a failure for the next team ("partially
+blocked doorways"). With ``campaign`` the same leader takes each later team in
+turn once it is back home; the team waits in the ``DEPOT`` until then and is
+put in line behind the leader, as the paper's operators did by hand. Robots
+of earlier teams stay where they ended, deployed or failed, as obstacles the
+next chain has to pass. A leader camera or radio failure ends the campaign
+(the later teams are ``not_attempted``).
+
 Metrics per deployment (robots.csv): time from SDN to SNDR, the error
 against the target (truth) when the robot took up its sensor role
 (``placement_error_m``) and at the end (``final_error_m``: the simple robots
@@ -48,7 +57,7 @@ success rate, whether the leader made it home, the failures diagnosed.
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -96,9 +105,20 @@ ROBOT_HEIGHT_M = 0.4
 """Height of the red blob robots carry for chaining (approximate)."""
 
 
+DEPOT = [(0.5 + 0.8 * k, y, 0.0) for y in (7.5, 6.7) for k in range(6)]
+"""Where a campaign's later teams wait, one robot a place: two rows in the upper-left room's west end,
+clear of the routes (approximate)."""
+
+
 class AssistParams(Strict):
     assignment: int = Field(0, ge=0, lt=len(ASSIGNMENTS))
     """Which team and deployment positions (``ASSIGNMENTS``: four single, three two-robot deployments)."""
+    campaign: tuple[Annotated[int, Field(ge=0, lt=len(ASSIGNMENTS))], ...] = ()
+    """Later teams of the same run, as assignments the same leader deploys one after another (Sec. VII-A:
+    a deployment's failures were left for the next team to cope with, "partially blocked doorways if a
+    prior deployment resulted in a simple robot being caught on the doorway"). A later team waits in the
+    ``DEPOT`` and is put in line behind the leader once it is home and takes the team (by hand, as the
+    paper's robots were lined up); what the teams before left where they failed stays where it is."""
     fault: Literal["none", "leader_camera", "simple_motor", "lost_robot", "localization_drift", "radio",
                    "blocked_doorway"] = "none"
     """The fault injected (see the module's docstring)."""
@@ -124,13 +144,21 @@ class AssistParams(Strict):
     EVI-D30's 3.3 to 80 degrees/s)."""
 
 
+def in_line(k: int, leader: tuple[float, float, float] = HOME) -> tuple[float, float, float]:
+    """Where a team's k-th robot waits for Start: in line behind the leader, front to back, facing it."""
+    x, y, heading = leader
+    gap = 0.8 * (k + 1)
+    return (x - gap * math.cos(heading), y - gap * math.sin(heading), heading)
+
+
 class AssistScenario:
     name = "assist"
     Params = AssistParams
     metrics: ClassVar[dict[str, str]] = {
         "stop_reason": "Why the run ended: `mission_over` (the leader finished its mission) or `duration`",
         "mission_time_s": "Simulated time when the run ended",
-        "team_size": "Simple robots to deploy",
+        "teams": "Teams the leader took out (1; a campaign's later teams count once the leader took them)",
+        "team_size": "Simple robots to deploy (a campaign: all its teams')",
         "deployed": "Simple robots deployed in their sensor role",
         "success_rate": "deployed / team_size",
         "all_deployed": "Whether every one was",
@@ -148,11 +176,13 @@ class AssistScenario:
         **pick(ROBOT, "robot"),
         "role": "`leader` on the leader's row (its other columns are distance_m and wall_collisions)",
         **pick(ROBOT, "distance_m", "wall_collisions"),
+        "team": "The robot's team: 0, or in a campaign 1, 2, ... for the later teams",
+        "team_size": "How many simple robots its team has",
         "target_x_m": "The robot's deployment position, x", "target_y_m": "Its deployment position, y",
         "deployed": "Whether it ended in its sensor role",
         "failure": "The first failure the leader diagnosed for it (empty: none): cant_detect_marker, "
                    "communication_failure, leader_camera_failure, localization_drift, lost_simple_robot, "
-                   "simple_motor_failure",
+                   "simple_motor_failure; not_attempted: a campaign's team the leader never took out",
         "final_error_m": "Distance from its target at the end",
         "placement_error_m": "Distance from its target when it took up its sensor role (empty: never)",
         "deploy_time_s": "From Short-Dist-Navigate to Sensor-Net-Deploy-Ready (empty: not reached)",
@@ -171,21 +201,38 @@ class AssistScenario:
     def check(self, p: AssistParams) -> None:
         if p.fault in ("leader_camera", "lost_robot", "localization_drift", "radio") and p.fault_at_s <= 0:
             raise SpecError("params.fault_at_s", f"fault {p.fault!r} needs a time after the start (> 0 s)")
+        waiting = sum(len(ASSIGNMENTS[a]) for a in p.campaign)
+        if waiting > len(DEPOT):
+            raise SpecError("params.campaign", f"its later teams have {waiting} robots; the depot holds "
+                            f"{len(DEPOT)}")
+
+    @staticmethod
+    def teams(p: AssistParams) -> list[list[dict]]:
+        """Each team's members in deployment order, robot ids counting on across the campaign."""
+        teams, robot = [], 1
+        for assignment in (p.assignment, *p.campaign):
+            teams.append([{"id": robot + k, "target": SITES[s][0], "assist": SITES[s][1]}
+                          for k, s in enumerate(ASSIGNMENTS[assignment])])
+            robot += len(teams[-1])
+        return teams
 
     def run(self, run: RunSpec) -> RunResult:
         p: AssistParams = run.params
         arena = self.arena(p)
         world = World(arena, run.seed)
-        sites = ASSIGNMENTS[p.assignment]
+        teams = self.teams(p)
         leader = world.add_robot(PIONEER, HOME)
-        for k in range(len(sites)):
-            world.add_robot(AMIGOBOT, (HOME[0] - 0.8 * (k + 1), HOME[1], 0.0))
+        depot = iter(DEPOT)
+        for index, members in enumerate(teams):
+            for k in range(len(members)):
+                world.add_robot(AMIGOBOT, in_line(k) if index == 0 else next(depot))
         network = attach_radio(world, RadioConfig(), run.record.messages)
         operator = Basestation(network, (HOME[0], HOME[1] + 0.5, 1.0))
-        team = [{"id": k + 1, "target": SITES[s][0], "assist": SITES[s][1]} for k, s in enumerate(sites)]
+        team = [member for members in teams for member in members]
         lead = make_agent("deploy_leader")
         world.add_agent(leader, lead, {"walls": [list(map(list, w)) for w in arena.wall_segments()],
-                                       "bounds_m": [0.0, 0.0, *SIZE_M], "home": list(HOME), "team": team,
+                                       "bounds_m": [0.0, 0.0, *SIZE_M], "home": list(HOME), "team": teams[0],
+                                       "next_teams": teams[1:],
                                        "command_s": p.command_s, "tolerance_m": p.tolerance_m,
                                        "close_enough_m": p.close_enough_m,
                                        "search_pan_rad_s": math.radians(p.search_pan_deg_s)})
@@ -203,9 +250,17 @@ class AssistScenario:
         self._leader_sensors(world, leader, p)
         self._faults(world, network, p, simples)
 
+        lined_up = {"team": 0}
+
         def start(t_s: float) -> None:  # the operator repeats Start until the leader leaves Wait
-            if lead.report()["state"] == "wait":
-                operator.send(Message(START, 1).encode(), leader.id)
+            report = lead.report()
+            if report["state"] != "wait":
+                return
+            if report["team_index"] > lined_up["team"]:  # a campaign's next team: line it up behind the leader
+                lined_up["team"] = report["team_index"]
+                for k, member in enumerate(teams[lined_up["team"]]):
+                    world.robots[member["id"]].carry_to(in_line(k, leader.pose))
+            operator.send(Message(START, 1).encode(), leader.id)
         world.every(1.0, start, phase_s=1.0)
         world.every(1.0, lambda t: world.stop("mission_over") if lead.report()["state"] == "done" else None,
                     phase_s=1.5)
@@ -281,16 +336,20 @@ class AssistScenario:
         robots, deployed = [], 0
         leader, reports = lead.report(), [agent.report() for agent in simples]
         failures = [e for e in leader["events"] if e[1] not in ("deployed", "home")]
+        sizes = {m["id"]: len(members) for members in self.teams(run.params) for m in members}
         for member, simple in zip(team, reports, strict=True):
             k = member["id"]
-            out = leader["outcome"][str(k)]
+            out = leader["outcome"].get(str(k)) or {  # a campaign's team the leader never took
+                "deployed": False, "failure": "not_attempted", "sdn_s": None, "done_s": None, "chained": False,
+                "messages_ok": True, "team": None}
             x, y, _ = world.robots[k].pose
             error = math.dist((x, y), member["target"])
             ok = out["deployed"] and simple["state"] == "sensor_net"
             deployed += ok
             fail = out["failure"]
             robots.append(robot_row(world.robots[k], self.robot_columns, {
-                "target_x_m": member["target"][0], "target_y_m": member["target"][1],
+                "team": next(i for i, ms in enumerate(self.teams(run.params)) if member in ms),
+                "team_size": sizes[k], "target_x_m": member["target"][0], "target_y_m": member["target"][1],
                 "deployed": ok, "failure": fail, "final_error_m": error,
                 "placement_error_m": math.dist(placed[k], member["target"]) if k in placed else float("nan"),
                 "deploy_time_s": out["done_s"] - out["sdn_s"] if None not in (out["done_s"], out["sdn_s"])
@@ -301,7 +360,8 @@ class AssistScenario:
                 "localization_ok": fail != "localization_drift",
                 "navigation_ok": out["sdn_s"] is not None,
                 "path_planning_ok": leader["plan_failures"] == 0}))
-        metrics = {"stop_reason": reason, "mission_time_s": world.env.now, "team_size": len(team),
+        metrics = {"stop_reason": reason, "mission_time_s": world.env.now, "teams": leader["team_index"] + 1,
+                   "team_size": len(team),
                    "deployed": deployed, "success_rate": deployed / len(team), "all_deployed": deployed == len(team),
                    "leader_home": leader["home_reached"], "leader_state": leader["state"],
                    "failures": ";".join(f"{e[1]}@{e[2]}" for e in failures),
