@@ -28,9 +28,15 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+IN_FLIGHT: set[str] = set()
+"""Temporary files ``atomic_write`` is writing now, so a process that must end at once (a second Ctrl-C:
+``runs.runner``) can remove them first (``discard_in_flight``) instead of leaving them behind."""
+
+
 def atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    IN_FLIGHT.add(tmp)
     try:
         os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp's 0600 would surprise whoever shares the folder
         with os.fdopen(fd, "wb") as f:
@@ -41,6 +47,15 @@ def atomic_write(path: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    finally:
+        IN_FLIGHT.discard(tmp)
+
+
+def discard_in_flight() -> None:
+    """Remove the temporary files of writes still under way (their targets keep their previous content)."""
+    for tmp in list(IN_FLIGHT):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 def write_bytes(path: Path, data: bytes) -> None:

@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from runs.results import (
     dict_rows,
+    discard_in_flight,
     flatten,
     manifest,
     write_bytes,
@@ -207,6 +208,7 @@ def exit_on_second_interrupt(before_exit: Callable[[], None] = lambda: None) -> 
 
     def leave(*_: object) -> None:
         before_exit()
+        discard_in_flight()
         os._exit(130)
     previous = signal.signal(signal.SIGINT, leave)
     try:
@@ -228,6 +230,7 @@ def second_interrupt_exits() -> Iterator[None]:
     def handler(*_: object) -> None:
         nonlocal interrupted
         if interrupted:
+            discard_in_flight()  # a results file being replaced keeps its previous content, and no temporary
             os._exit(130)
         interrupted = True
         raise KeyboardInterrupt

@@ -109,3 +109,25 @@ def test_two_quick_sigints_to_a_two_job_run_end_it_and_leave_a_resumable_folder(
     assert not group_alive(proc.pid)
     assert not list(out.rglob(".*.tmp"))
     assert start_testbed(*ARGS, "--out", str(out), "--jobs", "2").wait(timeout=300) == 0
+
+
+def test_a_process_ending_mid_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    """What the second Ctrl-C does before ``os._exit``: the write under way loses its temporary file, and
+    the file it was replacing keeps its previous content (here the exit is stood in for by an exception
+    raised where the interrupt landed, between the temporary's fsync and its rename)."""
+    from runs import results
+
+    target = tmp_path / "runs.csv"
+    results.atomic_write(target, b"old\n")
+    real_replace = results.os.replace
+
+    def interrupted(src, dst):
+        assert src in results.IN_FLIGHT and Path(src).exists()
+        results.discard_in_flight()
+        assert not Path(src).exists()
+        raise KeyboardInterrupt
+    monkeypatch.setattr(results.os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        results.atomic_write(target, b"new\n")
+    monkeypatch.setattr(results.os, "replace", real_replace)
+    assert target.read_bytes() == b"old\n" and not list(tmp_path.glob(".*.tmp")) and not results.IN_FLIGHT
