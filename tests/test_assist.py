@@ -238,11 +238,12 @@ def test_doorway_block_is_inside_the_lower_left_doorway():
     assert 2.5 <= min(xs) < max(xs) <= 3.5 and min(ys) < 3.0 < max(ys)
 
 
-def test_a_campaign_numbers_its_teams_and_refuses_more_robots_than_the_depot_holds():
+def test_a_campaign_numbers_its_teams_and_refuses_to_deploy_a_position_twice():
     teams = ASSIST.teams(ASSIST.Params(assignment=4, campaign=(1, 5)))
     assert [[m["id"] for m in team] for team in teams] == [[1, 2], [3], [4, 5]]
-    with pytest.raises(SpecError, match=r"params.campaign: its later teams have 14 robots; the depot holds 12"):
-        ASSIST.check(ASSIST.Params(campaign=(4, 5, 6, 4, 5, 6, 4)))
+    with pytest.raises(SpecError, match=r"params.campaign: sends two robots to corridor, upper_middle; a "):
+        ASSIST.check(ASSIST.Params(assignment=0, campaign=(4, 2)))
+    ASSIST.check(ASSIST.Params(assignment=0, campaign=(5, 2)))
 
 
 def test_a_campaign_takes_its_teams_out_one_after_another():

@@ -105,9 +105,9 @@ ROBOT_HEIGHT_M = 0.4
 """Height of the red blob robots carry for chaining (approximate)."""
 
 
-DEPOT = [(0.5 + 0.8 * k, y, 0.0) for y in (7.5, 6.7) for k in range(6)]
-"""Where a campaign's later teams wait, one robot a place: two rows in the upper-left room's west end,
-clear of the routes (approximate)."""
+DEPOT = [(0.5 + 0.8 * k, 7.5, 0.0) for k in range(len(SITES))]
+"""Where a campaign's later teams wait, one robot a place: along the upper-left room's north wall, clear of
+the routes (approximate). A campaign deploys each of the ``SITES`` once, so it never needs more."""
 
 
 class AssistParams(Strict):
@@ -201,10 +201,11 @@ class AssistScenario:
     def check(self, p: AssistParams) -> None:
         if p.fault in ("leader_camera", "lost_robot", "localization_drift", "radio") and p.fault_at_s <= 0:
             raise SpecError("params.fault_at_s", f"fault {p.fault!r} needs a time after the start (> 0 s)")
-        waiting = sum(len(ASSIGNMENTS[a]) for a in p.campaign)
-        if waiting > len(DEPOT):
-            raise SpecError("params.campaign", f"its later teams have {waiting} robots; the depot holds "
-                            f"{len(DEPOT)}")
+        sites = [site for a in (p.assignment, *p.campaign) for site in ASSIGNMENTS[a]]
+        twice = sorted({site for site in sites if sites.count(site) > 1})
+        if twice:
+            raise SpecError("params.campaign", f"sends two robots to {', '.join(twice)}; a campaign deploys each "
+                            "position once (a deployed robot stands on it)")
 
     @staticmethod
     def teams(p: AssistParams) -> list[list[dict]]:
