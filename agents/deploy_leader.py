@@ -142,7 +142,7 @@ class DeployLeaderAgent:
         for m in self.team:
             self.targets[m["id"]], self.assists[m["id"]] = tuple(m["target"]), tuple(m["assist"])
             self.outcome[m["id"]] = {"deployed": False, "failure": "", "sdn_s": None, "done_s": None,
-                                     "chained": False, "messages_ok": True, "team": self.team_index}
+                                     "chained": False, "messages_ok": True}
             self.last_seen[m["id"]] = None
 
     # --- messaging ------------------------------------------------------------------------------

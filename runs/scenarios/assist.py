@@ -290,10 +290,9 @@ class AssistScenario:
         return image
 
     def _leader_sensors(self, world: World, leader, p: AssistParams) -> None:
-        laser = LaserScanner()
-        fiducial = FiducialCamera(field_deg=EVI_D30.hfov_deg) if p.marker_camera == "pan_tilt" else FiducialCamera()
+        laser, fiducial = LaserScanner(), FiducialCamera()
         if p.marker_camera == "pan_tilt":
-            leader.pan_tilt = PanTiltUnit(EVI_D30)
+            fiducial, leader.pan_tilt = FiducialCamera(field_deg=EVI_D30.hfov_deg), PanTiltUnit(EVI_D30)
         laser_rng = world.streams.get("robot/0/laser")
         marker_rng = world.streams.get("robot/0/fiducials")
         world.add_sensor(leader, "laser",
@@ -337,20 +336,21 @@ class AssistScenario:
         robots, deployed = [], 0
         leader, reports = lead.report(), [agent.report() for agent in simples]
         failures = [e for e in leader["events"] if e[1] not in ("deployed", "home")]
-        sizes = {m["id"]: len(members) for members in self.teams(run.params) for m in members}
+        team_of = {m["id"]: (index, len(members)) for index, members in enumerate(self.teams(run.params))
+                   for m in members}
         for member, simple in zip(team, reports, strict=True):
             k = member["id"]
             out = leader["outcome"].get(str(k)) or {  # a campaign's team the leader never took
                 "deployed": False, "failure": "not_attempted", "sdn_s": None, "done_s": None, "chained": False,
-                "messages_ok": True, "team": None}
+                "messages_ok": True}
             x, y, _ = world.robots[k].pose
             error = math.dist((x, y), member["target"])
             ok = out["deployed"] and simple["state"] == "sensor_net"
             deployed += ok
             fail = out["failure"]
             robots.append(robot_row(world.robots[k], self.robot_columns, {
-                "team": next(i for i, ms in enumerate(self.teams(run.params)) if member in ms),
-                "team_size": sizes[k], "target_x_m": member["target"][0], "target_y_m": member["target"][1],
+                "team": team_of[k][0], "team_size": team_of[k][1],
+                "target_x_m": member["target"][0], "target_y_m": member["target"][1],
                 "deployed": ok, "failure": fail, "final_error_m": error,
                 "placement_error_m": math.dist(placed[k], member["target"]) if k in placed else float("nan"),
                 "deploy_time_s": out["done_s"] - out["sdn_s"] if None not in (out["done_s"], out["sdn_s"])
