@@ -169,9 +169,6 @@ class ControllerParams:
             raise ValueError(f"{cls.controller}: missing parameter(s) {', '.join(missing)}")
         return cls(**params)
 
-    def replace(self, **changes: Any) -> Self:
-        return dataclasses.replace(self, **changes)
-
 
 @runtime_checkable
 class Agent(Protocol):
