@@ -30,6 +30,14 @@ class CameraModel:
     robot_radius_m: float = 0.125
     min_width_px: int = 3
 
+    @classmethod
+    def of(cls, data: dict, controller: str) -> CameraModel:
+        """From a controller's ``camera`` table; a key that is not a field is an error naming it."""
+        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"{controller}: unknown camera parameter(s) {', '.join(unknown)}")
+        return cls(**data)
+
     @property
     def focal_px(self) -> float:
         return (self.width_px / 2) / math.tan(math.radians(self.hfov_deg) / 2)

@@ -49,11 +49,7 @@ class DeploySimpleAgent:
         self.coast_s = float(p.coast_s)
         self.blob_top_m = float(p.blob_top_m)
         """Height of the top of the red blob the robot ahead carries."""
-        fields = CameraModel.__dataclass_fields__
-        unknown = sorted(set(p.camera) - set(fields))
-        if unknown:
-            raise ValueError(f"deploy_simple: unknown camera parameter(s) {', '.join(unknown)}")
-        self.camera = CameraModel(**p.camera)
+        self.camera = CameraModel.of(p.camera, "deploy_simple")
         self.state = "wait"
         self.seen_sequences: set[tuple[int, int]] = set()
         self.command: tuple[float, float, float] | None = None

@@ -37,10 +37,7 @@ class FollowerAgent:
         p = FollowerParams.of(info.params)
         self.spec = info.platform
         self.kp, self.distance, self.lookahead = float(p.kp), float(p.follow_distance_m), float(p.lookahead_m)
-        unknown = sorted(set(p.camera) - set(CameraModel.__dataclass_fields__))
-        if unknown:
-            raise ValueError(f"follower: unknown camera field(s) {', '.join(unknown)}")
-        self.camera = CameraModel(**p.camera)
+        self.camera = CameraModel.of(p.camera, "follower")
         self.last_side = 1.0
         self.detections: list[tuple[float, float, float] | None] = []
         """(t, x, y) of the robot followed at each tick, None when nothing was seen: for evaluation."""

@@ -79,3 +79,13 @@ def test_the_lamp_agent_and_the_basestation_share_the_parameters_layout():
     assert coarse.bits == (7, 6) and coarse.size_bytes(10) < DEFAULT_LAYOUT.size_bytes(10)
     agent = LampAgent(layout=coarse.as_dict())
     assert agent.layout == coarse and PacketLayout.of(coarse.as_dict()) == coarse
+
+
+@pytest.mark.parametrize("controller", ["follower", "deploy_simple"])
+def test_a_camera_calibration_with_an_unknown_field_is_refused(controller):
+    from agents.api import AgentInfo
+    from testbed.platforms import EPUCK
+
+    info = AgentInfo(robot_id=0, platform=EPUCK.spec, control_period_s=0.1, params={"camera": {"hfov": 60.0}})
+    with pytest.raises(ValueError, match=f"{controller}: unknown camera parameter.*hfov"):
+        load_controller(controller).reset(info)
