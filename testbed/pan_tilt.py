@@ -19,7 +19,7 @@ does; it stops at the ends of its range.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
@@ -43,8 +43,6 @@ class PanTiltUnit:
     """At ``since_s``; counter-clockwise from the rest direction."""
     rate_rad_s: float = 0.0
     since_s: float = 0.0
-    moved_rad: float = field(default=0.0)
-    """How far it has panned in all (for the scenario's metrics)."""
 
     def angle_at(self, t_s: float) -> float:
         """The pan angle at ``t_s`` (no earlier than the last command)."""
@@ -53,8 +51,6 @@ class PanTiltUnit:
 
     def command(self, t_s: float, rate_rad_s: float) -> None:
         """Pan at ``rate_rad_s`` from ``t_s`` on (clipped to the unit's top speed)."""
-        angle = self.angle_at(t_s)
-        self.moved_rad += abs(angle - self.pan_rad)
         top = self.spec.pan_max_rad_s
-        self.pan_rad, self.since_s = angle, t_s
+        self.pan_rad, self.since_s = self.angle_at(t_s), t_s
         self.rate_rad_s = max(-top, min(top, float(rate_rad_s)))

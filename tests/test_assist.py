@@ -86,7 +86,6 @@ def test_the_pan_tilt_unit_pans_at_its_top_speed_at_most_and_stops_at_the_ends()
     assert math.degrees(unit.angle_at(5.0)) == pytest.approx(100.0)  # held at the end of its range
     unit.command(5.0, -math.radians(20.0))
     assert math.degrees(unit.angle_at(7.5)) == pytest.approx(50.0)
-    assert math.degrees(unit.moved_rad) == pytest.approx(100.0)
 
 
 def test_the_narrow_marker_camera_sees_only_where_it_is_panned():
