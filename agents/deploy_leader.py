@@ -92,6 +92,11 @@ class DeployLeaderParams(ControllerParams):
     laser_range_m: float = 8.0
     laser_fov_deg: float = 180.0
     inflate_m: float = 0.35
+    planner_max_radius_m: float = 0.0
+    """0: the shortest path; > 0: Player's wavefront cost, which keeps paths this far from walls where it
+    can (``agents.planner``; Player's default 1 m)."""
+    planner_dist_penalty: float = 1.0
+    """Player's ``dist_penalty`` (its default 1.0)."""
     search_pan_rad_s: float = math.radians(20.0)
     """How fast the marker camera pans to find a lost marker (the paper: "slowly"; approximate)."""
     track_gain_1_s: float = 3.0
@@ -106,7 +111,8 @@ class DeployLeaderAgent:
         self.id, self.spec = info.robot_id, info.platform
         self.walls = np.array([[*a, *b] for a, b in p.walls], float)
         self.grid = GridMap([tuple(map(tuple, w)) for w in p.walls], tuple(p.bounds_m),
-                            inflate_m=float(p.inflate_m))
+                            inflate_m=float(p.inflate_m), max_radius_m=float(p.planner_max_radius_m),
+                            dist_penalty=float(p.planner_dist_penalty))
         self.home = tuple(p.home)
         self.pose = tuple(p.home)
         self.next_teams = [list(team) for team in p.next_teams]
