@@ -8,7 +8,7 @@ every side and its edge is a wall (a real e-puck would fall off; here it
 stops).
 
 Simplifications: the floor has two reflectances (white table, black line);
-static walls and obstacles are rigid and frictionless against robots; a
+static walls and obstacles are rigid and, unless ``wall_friction`` says otherwise, frictionless against robots; a
 movable object slides with Coulomb floor friction, either at its centre
 (``friction_cells = 1``: a capped force and a capped torque, so it turns about
 its centre) or spread over its footprint as a uniform pressure on a grid of
@@ -60,6 +60,8 @@ class Arena:
     walls: tuple[tuple[Point, Point], ...] = ()
     """Interior walls as segments."""
     wall_thickness_m: float = 0.01
+    wall_friction: float = 0.0
+    """Walls' and obstacles' pymunk friction against robots (pymunk multiplies the two shapes'); 0: they slide."""
     obstacles: tuple[tuple[Point, ...], ...] = ()
     """Static convex polygons."""
     movables: tuple[MovableObject, ...] = field(default=())
@@ -111,11 +113,11 @@ class Arena:
         static = space.static_body
         for a, b in segments:
             shape = pymunk.Segment(static, a, b, radius)
-            shape.collision_type, shape.friction, shape.elasticity = WALL, 0.0, 0.0
+            shape.collision_type, shape.friction, shape.elasticity = WALL, self.wall_friction, 0.0
             space.add(shape)
         for vertices in self.obstacles:
             shape = pymunk.Poly(static, vertices)
-            shape.collision_type, shape.friction, shape.elasticity = WALL, 0.0, 0.0
+            shape.collision_type, shape.friction, shape.elasticity = WALL, self.wall_friction, 0.0
             space.add(shape)
         return {m.name: add_movable(space, m) for m in self.movables}
 

@@ -214,3 +214,24 @@ def test_explicit_and_joint_drives_trace_the_same_path_a_step_apart():
     for a, b in zip(paths["joint"], paths["explicit"], strict=True):
         assert math.dist(a[:2], b[:2]) < 3 * step_m and abs(a[2] - b[2]) < 0.05
 
+
+
+def test_a_robot_driving_into_a_wall_at_an_angle_slides_along_it_slower_with_wall_friction():
+    """An AmigoBot at half speed (0.375 m/s), 30 degrees into a wall: on a frictionless wall it slides on at
+    the speed's component along the wall, 0.375 cos 30 = 0.325 m/s (the hand computation, which ignores the
+    0.24 s before contact, a few cm); with the wall's friction (pymunk's product with the robot's 0.3) the
+    wall holds it back."""
+    from testbed.platforms import AMIGOBOT
+
+    def x_after_4_s(wall_friction: float) -> float:
+        arena = Arena(area_m=(4.0, 2.0), lines=False, table_margin_m=0.0, walls=(((0.0, 1.0), (4.0, 1.0)),),
+                      wall_friction=wall_friction)
+        world = World(arena, seed=3)
+        robot = world.add_robot(AMIGOBOT, (0.5, 0.8, math.radians(30)))
+        w = AMIGOBOT.spec.max_wheel_speed_rad_s / 2
+        robot.act(Action(wheels=(w, w)))
+        world.run(4.0)
+        assert robot.pose[1] == pytest.approx(1.0 - 0.005 - AMIGOBOT.radius_m, abs=0.01)  # against the wall
+        return robot.pose[0]
+    assert x_after_4_s(0.0) == pytest.approx(0.5 + 4.0 * 0.375 * math.cos(math.radians(30)), abs=0.05)
+    assert x_after_4_s(1.0) < x_after_4_s(0.0) - 0.1
