@@ -1,6 +1,7 @@
 """Seed 004: planner, localization, marker camera, messages, the simple robot's states, and every
 failure-recovery path of Table III in a whole deployment."""
 
+import itertools
 import math
 
 import numpy as np
@@ -14,7 +15,8 @@ from agents.deploy_wire import ACK, ADP, CMD, LDN, RTW, SDN, SNDR, START, Messag
 from agents.planner import GridMap
 from agents.scan_match import match, predicted_ranges
 from runs.cli import main
-from runs.scenarios.assist import ASSIST, DEPOT, DOORWAY_BLOCK, SITES, SIZE_M, WALLS
+from runs.scenarios.assist import ASSIST
+from runs.scenarios.assist_buildings import BUILDINGS, OFFICES, ROOMS
 from runs.spec import RecordSpec, RunSpec, SpecError
 from testbed.arena import WALL, Arena
 from testbed.fiducial_camera import FiducialCamera
@@ -23,11 +25,11 @@ from testbed.pan_tilt import EVI_D30, PanTiltUnit
 from testbed.platforms import AMIGOBOT, PIONEER
 from testbed.world import World
 
-MAP = Arena(area_m=SIZE_M, lines=False, table_margin_m=0.0, walls=WALLS).wall_segments()
+MAP = Arena(area_m=ROOMS.size_m, lines=False, table_margin_m=0.0, walls=ROOMS.walls).wall_segments()
 
 
 def test_planner_goes_through_doorways_and_around_a_blocked_one():
-    grid = GridMap(list(MAP), (0.0, 0.0, *SIZE_M))
+    grid = GridMap(list(MAP), (0.0, 0.0, *ROOMS.size_m))
     path = grid.plan((1.9, 4.0), (3.0, 0.6))
     assert path[-1] == (3.0, 0.6)
     assert any(2.5 < x < 3.5 and abs(y - 3.0) < 0.3 for x, y in path)  # through the lower-left doorway
@@ -41,6 +43,61 @@ def test_planner_goes_through_doorways_and_around_a_blocked_one():
     assert any(x > 8.4 for x, _ in around) and any(abs(x - 6.0) < 0.3 for x, _ in around)  # the long way
     grid.free[:] = False
     assert grid.plan((1.9, 4.0), (3.0, 0.6)) is None
+
+
+def offices_grid(max_radius_m: float) -> GridMap:
+    walls = Arena(area_m=OFFICES.size_m, lines=False, table_margin_m=0.0, walls=OFFICES.walls).wall_segments()
+    return GridMap(list(walls), (0.0, 0.0, *OFFICES.size_m), max_radius_m=max_radius_m)
+
+
+def crossing_x(path, start, y_line: float) -> float:
+    """Where the path from ``start`` crosses the horizontal line ``y_line`` (the first time)."""
+    for (ax, ay), (bx, by) in zip([start, *path], path, strict=False):
+        if (ay - y_line) * (by - y_line) <= 0 and ay != by:
+            return ax + (y_line - ay) / (by - ay) * (bx - ax)
+    raise AssertionError("the path never crosses the line")
+
+
+def test_player_wavefront_cost_keeps_to_the_middle_of_corridors_and_doorways():
+    """Player's wavefront driver penalises cells within max_radius of a wall, so the leader passes the
+    lower-left office's 0.85 m doorway (x 3.2 to 4.05) through its centre, 3.625, and runs along the 1.5 m
+    corridor's centre line (y 4.25) until it turns into the doorway; the shortest path runs along the wall at
+    the planner's clearance (0.35 m) from the start."""
+    start, goal = OFFICES.home[:2], OFFICES.sites["lower_left"][1]
+    middle = offices_grid(1.0).plan(start, goal)
+    shortest = offices_grid(0.0).plan(start, goal)
+    assert abs(crossing_x(middle, start, 3.5) - 3.625) <= 0.1
+    assert crossing_x(middle, start, 4.0) > 2.9  # it leaves the centre line just before the doorway
+    assert crossing_x(shortest, start, 4.0) < 2.5  # it drops to the wall at once, and runs along it
+    assert min(y for _, y in shortest if y > 3.5) < 3.9
+    along = offices_grid(1.0).plan(start, (8.5, 4.25))
+    assert all(abs(y - 4.25) <= 0.1 for _, y in along)
+    assert offices_grid(1.0).plan(start, (12.0, 8.0)) is not None  # the lobby office, through its door
+
+
+def test_offices_doorways_and_positions_are_as_the_paper_plans_them():
+    """0.85 m doorways; every position reachable, behind the leader as it arrives at its assist point and
+    within the marker camera's range and the pan unit's reach; none in a doorway."""
+    doors = []  # the gaps between walls along one horizontal line: (x0, x1, y)
+    for y in sorted({a[1] for a, b in OFFICES.walls if a[1] == b[1]}):
+        spans = sorted((min(a[0], b[0]), max(a[0], b[0])) for a, b in OFFICES.walls if a[1] == b[1] == y)
+        doors += [(end, start, y) for (_, end), (start, _) in itertools.pairwise(spans) if start > end]
+    assert [(x0, y) for x0, _, y in doors] == [(3.2, 3.5), (5.4, 3.5), (4.6, 5.0), (10.8, 6.5)]
+    assert {round(x1 - x0, 3) for x0, x1, _ in doors} == {0.85}
+    for building in BUILDINGS.values():
+        walls = Arena(area_m=building.size_m, lines=False, table_margin_m=0.0, walls=building.walls).wall_segments()
+        grid = GridMap(list(walls), (0.0, 0.0, *building.size_m), max_radius_m=1.0)
+        for name, (target, assist) in building.sites.items():
+            path = grid.plan(building.home[:2], assist)
+            assert path is not None, name
+            before = next(p for p in reversed([building.home[:2], *path[:-1]]) if math.dist(p, assist) > 0.3)
+            heading = math.atan2(assist[1] - before[1], assist[0] - before[0])
+            off_rear = math.remainder(math.atan2(target[1] - assist[1], target[0] - assist[0]) - heading - math.pi,
+                                      math.tau)
+            assert 0.5 <= math.dist(target, assist) <= 2.5, name
+            assert abs(off_rear) < math.radians(100.0 + EVI_D30.hfov_deg / 2), name
+    for target, _ in OFFICES.sites.values():
+        assert all(math.dist(target, ((x0 + x1) / 2, y)) > 0.9 for x0, x1, y in doors)
 
 
 def test_scan_matching_recovers_a_small_error_and_flags_a_large_one():
@@ -233,7 +290,7 @@ def test_a_fault_without_a_time_is_refused(tmp_path, capsys):
 
 
 def test_doorway_block_is_inside_the_lower_left_doorway():
-    xs, ys = zip(*DOORWAY_BLOCK, strict=True)
+    xs, ys = zip(*ROOMS.doorway_block, strict=True)
     assert 2.5 <= min(xs) < max(xs) <= 3.5 and min(ys) < 3.0 < max(ys)
 
 
@@ -255,9 +312,22 @@ def test_a_campaign_takes_its_teams_out_one_after_another():
     assert (robots[1]["team"], robots[2]["team"], robots[2]["team_size"]) == (0, 1, 1)
     rows = np.array(result.trajectories, dtype=float)
     second = rows[rows[:, 1] == 2]
-    assert math.dist(second[0, 2:4], DEPOT[0][:2]) < 0.05  # it waited in the depot
-    moved = second[np.hypot(second[:, 2] - DEPOT[0][0], second[:, 3] - DEPOT[0][1]) > 0.5]
+    assert math.dist(second[0, 2:4], ROOMS.depot[0][:2]) < 0.05  # it waited in the depot
+    moved = second[np.hypot(second[:, 2] - ROOMS.depot[0][0], second[:, 3] - ROOMS.depot[0][1]) > 0.5]
     assert len(moved)
     first = rows[(rows[:, 1] == 1) & (rows[:, 0] == moved[0, 0])][0]
-    assert robots[1]["deployed"] and math.dist(first[2:4], SITES["corridor"][0]) < 0.5  # out after the first
+    assert robots[1]["deployed"] and math.dist(first[2:4], ROOMS.sites["corridor"][0]) < 0.5  # out after the first
     assert robots[2]["deployed"] and robots[2]["final_error_m"] < 0.5
+
+
+def test_an_assignment_the_building_lacks_is_refused():
+    with pytest.raises(SpecError, match=r"params.campaign: 7 is not an assignment of building 'offices': 0 to 6"):
+        ASSIST.check(ASSIST.Params(building="offices", campaign=(7,)))
+
+
+def test_in_the_offices_a_team_of_two_is_deployed_in_the_lobby():
+    """The lobby's two positions lie straight on from the corridor (a team grouped to keep turns gentle):
+    the leader leads both there and deploys them, planning with Player's wavefront cost."""
+    metrics, robots = deploy(building="offices", planner="player_wavefront", wall_friction=1.0, assignment=4)
+    assert metrics["success_rate"] == 1.0 and metrics["leader_home"]
+    assert all(robots[k]["final_error_m"] < 0.4 for k in (1, 2))

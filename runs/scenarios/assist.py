@@ -1,9 +1,10 @@
 """Seed 004: a leader deploys sensor-limited robots through a building of rooms and doorways.
 
-The map (12 x 8 m, approximate: the paper's environment of Fig. 1 is not
-given) is a corridor between two walls with doorways into four rooms;
-the lower two rooms also connect through a door of their own, so a blocked
-doorway leaves a second way round. The leader (Pioneer 3-DX-like, id 0)
+The map (``building``; ``runs.scenarios.assist_buildings``, approximate: the
+paper's environment of Fig. 1 is not given) is a corridor between two walls
+with doorways into rooms, and a second way round a blocked corridor doorway:
+``rooms`` (12 x 8 m, 1 m doorways) or ``offices`` (14 x 9 m, 0.85 m doorways,
+sites behind sharp turns). The leader (Pioneer 3-DX-like, id 0)
 starts at home at the corridor's west end, the team's simple robots
 (AmigoBot-like, ids 1..n) lined up behind it front to back (the paper
 initialises them so by hand). Deployment positions and the points where
@@ -38,7 +39,7 @@ stands in the first doorway of the route from the start).
 Campaigns (``campaign``): the paper ran its 61 deployments one team after
 another, leaving the consequences of a failure for the next team ("partially
 blocked doorways"). With ``campaign`` the same leader takes each later team in
-turn once it is back home; the team waits in the ``DEPOT`` until then and is
+turn once it is back home; the team waits in the building's ``depot`` until then and is
 put in line behind the leader, as the paper's operators did by hand. Robots
 of earlier teams stay where they ended, deployed or failed, as obstacles the
 next chain has to pass. A leader camera or radio failure ends the campaign
@@ -66,6 +67,7 @@ from agents.deploy_wire import START, Message
 from radio.basestation import Basestation
 from radio.config import RadioConfig
 from radio.network import RadioNetwork
+from runs.scenarios.assist_buildings import BUILDINGS
 from runs.scenarios.base import RunResult, attach_radio, make_agent
 from runs.scenarios.collect import robot_row
 from runs.scenarios.columns import ROBOT, pick
@@ -79,45 +81,22 @@ from testbed.platforms import AMIGOBOT, PIONEER
 from testbed.recording import TrajectoryRecorder
 from testbed.world import World
 
-SIZE_M = (12.0, 8.0)
-WALLS = (  # corridor walls with doorways, the rooms' dividing walls
-    ((0.0, 3.0), (2.5, 3.0)), ((3.5, 3.0), (8.5, 3.0)), ((9.5, 3.0), (12.0, 3.0)),
-    ((0.0, 5.0), (5.5, 5.0)), ((6.5, 5.0), (10.0, 5.0)), ((11.0, 5.0), (12.0, 5.0)),
-    ((6.0, 0.0), (6.0, 1.0)), ((6.0, 2.0), (6.0, 3.0)), ((8.0, 5.0), (8.0, 8.0)),
-)
-HOME = (1.9, 4.0, 0.0)
-SITES = {  # target, where the leader stops to assist
-    "corridor": ((4.2, 3.3), (6.0, 4.0)),
-    "lower_left": ((1.2, 1.0), (3.0, 0.7)),
-    "upper_middle": ((7.3, 6.8), (6.0, 7.4)),
-    "lower_right": ((7.5, 2.4), (8.6, 0.9)),
-    "upper_right": ((11.4, 6.4), (10.5, 7.4)),
-}
-"""Positions off the pathways, beside where the chain ends (the paper's planner keeps doorways and pathways
-clear), so Short-Dist-Navigation covers the last metre or two, as in the paper (LDN beyond about 2 m), and
-behind the leader, whose marker camera faces the rear, from whichever side the planner brings it in."""
-ASSIGNMENTS = (("corridor",), ("lower_left",), ("upper_middle",), ("lower_right",),
-               ("corridor", "upper_middle"), ("lower_left", "lower_right"), ("upper_right", "corridor"))
-"""Each a team's deployment positions, first robot first: four single and three two-robot deployments."""
-DOORWAY_BLOCK = ((2.55, 2.8), (3.45, 2.8), (3.45, 3.2), (2.55, 3.2))
-"""The lower-left room's corridor doorway, filled."""
 ROBOT_HEIGHT_M = 0.4
 """Height of the red blob robots carry for chaining (approximate)."""
 
 
-DEPOT = [(0.5 + 0.8 * k, 7.5, 0.0) for k in range(len(SITES))]
-"""Where a campaign's later teams wait, one robot a place: along the upper-left room's north wall, clear of
-the routes (approximate). A campaign deploys each of the ``SITES`` once, so it never needs more."""
-
-
 class AssistParams(Strict):
-    assignment: int = Field(0, ge=0, lt=len(ASSIGNMENTS))
-    """Which team and deployment positions (``ASSIGNMENTS``: four single, three two-robot deployments)."""
-    campaign: tuple[Annotated[int, Field(ge=0, lt=len(ASSIGNMENTS))], ...] = ()
+    building: Literal["rooms", "offices"] = "rooms"
+    """The map (``runs.scenarios.assist_buildings``): ``rooms``, 1 m doorways, every site one turn off the
+    corridor (the model before); ``offices``, 0.85 m doorways and sites behind two turns or a U-turn."""
+    assignment: int = Field(0, ge=0)
+    """Which team and deployment positions (the building's ``assignments``: four single, three two-robot
+    deployments)."""
+    campaign: tuple[Annotated[int, Field(ge=0)], ...] = ()
     """Later teams of the same run, as assignments the same leader deploys one after another (Sec. VII-A:
     a deployment's failures were left for the next team to cope with, "partially blocked doorways if a
     prior deployment resulted in a simple robot being caught on the doorway"). A later team waits in the
-    ``DEPOT`` and is put in line behind the leader once it is home and takes the team (by hand, as the
+    building's ``depot`` and is put in line behind the leader once it is home and takes the team (by hand, as the
     paper's robots were lined up); what the teams before left where they failed stays where it is."""
     fault: Literal["none", "leader_camera", "simple_motor", "lost_robot", "localization_drift", "radio",
                    "blocked_doorway"] = "none"
@@ -142,9 +121,22 @@ class AssistParams(Strict):
     search_pan_deg_s: float = Field(20.0, gt=0, le=80)
     """How fast the leader pans to find a lost marker (the paper: "slowly"; approximate, within the
     EVI-D30's 3.3 to 80 degrees/s)."""
+    planner: Literal["shortest", "player_wavefront"] = "shortest"
+    """The leader's path cost (``agents.planner``): ``shortest`` (the model before) hugs corners at the
+    planner's clearance; ``player_wavefront``, the cost of Player's wavefront driver with its defaults
+    (walls penalised within 1 m), which the paper's robots ran on Player, keeps to the middle of
+    corridors and doorways."""
+    lineup_sd_m: float = Field(0.0, ge=0, le=0.2)
+    lineup_sd_deg: float = Field(0.0, ge=0, le=30)
+    """How far from its place in line (Gaussian, per axis) and from the leader's heading each simple robot
+    stands at Start: the paper's operators lined the teams up by hand (approximate; 0: exactly in line)."""
+    wall_friction: float = Field(0.0, ge=0, le=1)
+    """Friction of the walls against a robot, pymunk's coefficient, which it multiplies by the robot's 0.3:
+    0 (the model before) lets a robot that cuts a corner slide round a door jamb; 1 gives the robot's own
+    0.3, about a plastic bumper on painted wood (approximate), so it can be caught there (Sec. VII-A)."""
 
 
-def in_line(k: int, leader: tuple[float, float, float] = HOME) -> tuple[float, float, float]:
+def in_line(k: int, leader: tuple[float, float, float]) -> tuple[float, float, float]:
     """Where a team's k-th robot waits for Start: in line behind the leader, front to back, facing it."""
     x, y, heading = leader
     gap = 0.8 * (k + 1)
@@ -195,13 +187,20 @@ class AssistScenario:
         "path_planning_ok": "Table II, path planning: the leader never failed to plan"}
 
     def arena(self, p: AssistParams) -> Arena:
-        obstacles = (DOORWAY_BLOCK,) if p.fault == "blocked_doorway" else ()
-        return Arena(area_m=SIZE_M, lines=False, table_margin_m=0.0, walls=WALLS, obstacles=obstacles)
+        b = BUILDINGS[p.building]
+        obstacles = (b.doorway_block,) if p.fault == "blocked_doorway" else ()
+        return Arena(area_m=b.size_m, lines=False, table_margin_m=0.0, walls=b.walls, obstacles=obstacles,
+                     wall_friction=p.wall_friction)
 
     def check(self, p: AssistParams) -> None:
         if p.fault in ("leader_camera", "lost_robot", "localization_drift", "radio") and p.fault_at_s <= 0:
             raise SpecError("params.fault_at_s", f"fault {p.fault!r} needs a time after the start (> 0 s)")
-        sites = [site for a in (p.assignment, *p.campaign) for site in ASSIGNMENTS[a]]
+        assignments = BUILDINGS[p.building].assignments
+        for field, value in (("params.assignment", p.assignment), *(("params.campaign", a) for a in p.campaign)):
+            if value >= len(assignments):
+                raise SpecError(field, f"{value} is not an assignment of building {p.building!r}: "
+                                f"0 to {len(assignments) - 1}")
+        sites = [site for a in (p.assignment, *p.campaign) for site in assignments[a]]
         twice = sorted({site for site in sites if sites.count(site) > 1})
         if twice:
             raise SpecError("params.campaign", f"sends two robots to {', '.join(twice)}; a campaign deploys each "
@@ -210,10 +209,10 @@ class AssistScenario:
     @staticmethod
     def teams(p: AssistParams) -> list[list[dict]]:
         """Each team's members in deployment order, robot ids counting on across the campaign."""
-        teams, robot = [], 1
+        teams, robot, b = [], 1, BUILDINGS[p.building]
         for assignment in (p.assignment, *p.campaign):
-            teams.append([{"id": robot + k, "target": SITES[s][0], "assist": SITES[s][1]}
-                          for k, s in enumerate(ASSIGNMENTS[assignment])])
+            teams.append([{"id": robot + k, "target": b.sites[s][0], "assist": b.sites[s][1]}
+                          for k, s in enumerate(b.assignments[assignment])])
             robot += len(teams[-1])
         return teams
 
@@ -221,22 +220,27 @@ class AssistScenario:
         p: AssistParams = run.params
         arena = self.arena(p)
         world = World(arena, run.seed)
-        teams = self.teams(p)
-        leader = world.add_robot(PIONEER, HOME)
-        depot = iter(DEPOT)
+        teams, b = self.teams(p), BUILDINGS[p.building]
+        leader = world.add_robot(PIONEER, b.home)
+        depot, hand = iter(b.depot), world.streams.get("lineup")
+
+        def by_hand(pose: tuple[float, float, float]) -> tuple[float, float, float]:
+            dx, dy, dh = hand.standard_normal(3) * (p.lineup_sd_m, p.lineup_sd_m, math.radians(p.lineup_sd_deg))
+            return (pose[0] + dx, pose[1] + dy, pose[2] + dh)
         for index, members in enumerate(teams):
             for k in range(len(members)):
-                world.add_robot(AMIGOBOT, in_line(k) if index == 0 else next(depot))
+                world.add_robot(AMIGOBOT, by_hand(in_line(k, b.home)) if index == 0 else next(depot))
         network = attach_radio(world, RadioConfig(), run.record.messages)
-        operator = Basestation(network, (HOME[0], HOME[1] + 0.5, 1.0))
+        operator = Basestation(network, (b.home[0], b.home[1] + 0.5, 1.0))
         team = [member for members in teams for member in members]
         lead = make_agent("deploy_leader")
         world.add_agent(leader, lead, {"walls": [list(map(list, w)) for w in arena.wall_segments()],
-                                       "bounds_m": [0.0, 0.0, *SIZE_M], "home": list(HOME), "team": teams[0],
+                                       "bounds_m": [0.0, 0.0, *b.size_m], "home": list(b.home), "team": teams[0],
                                        "next_teams": teams[1:],
                                        "command_s": p.command_s, "tolerance_m": p.tolerance_m,
                                        "close_enough_m": p.close_enough_m,
-                                       "search_pan_rad_s": math.radians(p.search_pan_deg_s)})
+                                       "search_pan_rad_s": math.radians(p.search_pan_deg_s),
+                                       "planner_max_radius_m": 1.0 if p.planner == "player_wavefront" else 0.0})
         cam = p.camera
         camera_params = {"width_px": cam.width_px, "height_px": cam.height_px, "hfov_deg": cam.hfov_deg,
                          "camera_height_m": cam.height_m, "camera_offset_m": cam.offset_m,
@@ -260,7 +264,7 @@ class AssistScenario:
             if report["team_index"] > lined_up["team"]:  # a campaign's next team: line it up behind the leader
                 lined_up["team"] = report["team_index"]
                 for k, member in enumerate(teams[lined_up["team"]]):
-                    world.robots[member["id"]].carry_to(in_line(k, leader.pose))
+                    world.robots[member["id"]].carry_to(by_hand(in_line(k, leader.pose)))
             operator.send(Message(START, 1).encode(), leader.id)
         world.every(1.0, start, phase_s=1.0)
         world.every(1.0, lambda t: world.stop("mission_over") if lead.report()["state"] == "done" else None,
