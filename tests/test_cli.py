@@ -358,3 +358,11 @@ def test_tables_of_what_finished_appear_while_an_experiment_runs(tmp_path, monke
     spec.write_text(AVOID_SHORT.format(seed=1))
     runner.run_experiment(load_experiment(spec), tmp_path / "o", jobs=1, progress=False, tables_every_s=0.0)
     assert seen == [1, 2, 3, 3]  # after each run, then the final tables
+
+
+@pytest.mark.parametrize("path", sorted(Path("runs/experiments").glob("*.toml")), ids=lambda p: p.stem)
+def test_every_shipped_experiment_file_loads_and_expands(path):
+    from runs.scenarios import expand
+    from runs.spec import load_experiment
+
+    assert expand(load_experiment(path))

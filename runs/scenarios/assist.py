@@ -88,7 +88,7 @@ ROBOT_HEIGHT_M = 0.4
 class AssistParams(Strict):
     building: Literal["rooms", "offices"] = "rooms"
     """The map (``runs.scenarios.assist_buildings``): ``rooms``, 1 m doorways, every site one turn off the
-    corridor (the model before); ``offices``, 0.85 m doorways and sites behind two turns or a U-turn."""
+    corridor (the model before); ``offices``, 0.85 m doorways off a 1.5 m corridor and a lobby."""
     assignment: int = Field(0, ge=0)
     """Which team and deployment positions (the building's ``assignments``: four single, three two-robot
     deployments)."""
@@ -127,9 +127,10 @@ class AssistParams(Strict):
     (walls penalised within 1 m), which the paper's robots ran on Player, keeps to the middle of
     corridors and doorways."""
     lineup_sd_m: float = Field(0.0, ge=0, le=0.2)
+    """How far from its place in line each simple robot stands at Start (Gaussian, per axis): the paper's
+    operators lined the teams up by hand (approximate; 0: exactly in line)."""
     lineup_sd_deg: float = Field(0.0, ge=0, le=30)
-    """How far from its place in line (Gaussian, per axis) and from the leader's heading each simple robot
-    stands at Start: the paper's operators lined the teams up by hand (approximate; 0: exactly in line)."""
+    """How far its heading is from the leader's (Gaussian; approximate, 0: the same)."""
     wall_friction: float = Field(0.0, ge=0, le=1)
     """Friction of the walls against a robot, pymunk's coefficient, which it multiplies by the robot's 0.3:
     0 (the model before) lets a robot that cuts a corner slide round a door jamb; 1 gives the robot's own
