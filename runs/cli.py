@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -52,15 +53,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if cluster:
         from runs.cluster import DaskRuns
         backend = DaskRuns(scheduler=args.scheduler, local_workers=args.dask_local)
+    interrupt = {"signal": 0}
     try:
-        with second_interrupt_exits():
+        with second_interrupt_exits() as interrupt:
             summary = run_experiment(spec, out, jobs=args.jobs, command=canonical_command(args),
                                      progress=not args.quiet, backend=backend)
     except KeyboardInterrupt as e:
         done = f"{e.finished} of {e.total} runs finished and kept" if hasattr(e, "finished") else "finished runs kept"
         print(f"interrupted: {done} in {out} (their tables written); rerun the same command to resume",
               file=sys.stderr)
-        return 130
+        return 128 + (interrupt["signal"] or signal.SIGINT)
     print(f"results in {out}")
     print(summary.line())
     return 0

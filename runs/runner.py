@@ -218,28 +218,30 @@ def exit_on_second_interrupt(before_exit: Callable[[], None] = lambda: None) -> 
 
 
 @contextlib.contextmanager
-def second_interrupt_exits() -> Iterator[None]:
-    """For a command line: the first Ctrl-C interrupts as usual (``run_experiment`` keeps what finished), any
-    later one, however soon, ends the process with 130 at once instead of a traceback from wherever it lands
-    on the way out (main thread only)."""
+def second_interrupt_exits() -> Iterator[dict[str, int]]:
+    """For a command line: the first Ctrl-C or SIGTERM (what ``kill`` and batch schedulers send) interrupts as
+    Ctrl-C does (``run_experiment`` keeps what finished and stops its workers, where SIGTERM's default would
+    end the parent alone and leave them running), any later one, however soon, ends the process at once
+    (128 + the signal) instead of a traceback from wherever it lands on the way out (main thread only).
+    Yields ``{"signal": n}``, n the signal that interrupted (0: none)."""
+    state = {"signal": 0}
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield state
         return
-    interrupted = False
 
-    def handler(*_: object) -> None:
-        nonlocal interrupted
-        if interrupted:
+    def handler(signum: int, _: object) -> None:
+        if state["signal"]:
             discard_in_flight()  # a results file being replaced keeps its previous content, and no temporary
-            os._exit(130)
-        interrupted = True
+            os._exit(128 + signum)
+        state["signal"] = signum
         raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGINT, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield state
     finally:
-        if not interrupted:
-            signal.signal(signal.SIGINT, previous)
+        if not state["signal"]:
+            for sig, before in previous.items():
+                signal.signal(sig, before)
 
 
 def _ignore_interrupts() -> None:

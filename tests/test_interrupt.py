@@ -62,6 +62,28 @@ def test_sigint_to_a_two_job_run_keeps_what_finished_and_resumes_to_the_same_byt
     assert digest(cut) == digest(whole)
 
 
+def test_sigterm_to_the_parent_alone_stops_its_workers_and_keeps_what_finished(tmp_path):
+    """``kill PID`` (and a batch scheduler's time limit) sends SIGTERM to the parent only: it keeps the finished
+    runs and stops its workers as Ctrl-C does, where SIGTERM's default left them running without it."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert start_testbed(*ARGS, "--out", str(whole), "--jobs", "2").wait(timeout=300) == 0
+    proc = start_testbed(*ARGS, "--out", str(cut), "--jobs", "2")
+    deadline = time.monotonic() + 240
+    while not list((cut / ".progress").glob("*.json")) if (cut / ".progress").exists() else True:
+        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+    assert "runs finished and kept" in proc.stderr.read()
+    for _ in range(100):
+        if not group_alive(proc.pid):
+            break
+        time.sleep(0.05)
+    assert not group_alive(proc.pid)  # no worker outlived the parent
+    assert start_testbed(*ARGS, "--out", str(cut), "--jobs", "2").wait(timeout=300) == 0
+    assert digest(cut) == digest(whole)
+
+
 @pytest.mark.parametrize("jobs", ["1"])
 def test_sigint_in_process_keeps_finished_runs(tmp_path, jobs):
     out = tmp_path / "one"
