@@ -23,7 +23,12 @@ Before/after ratios of each optimization, measured in this run:
 - the radio's array medium against the reference medium (one receiver at a
   time), and its range query over the world's position array against a
   position call per node: the same radio run, each optimization undone in
-  turn.
+  turn;
+- up to 128 robots, the IR sweep and the explicit drive's step compiled
+  with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``)
+  against their numpy versions: the same whole run, radio off. numba's
+  import and its cached kernels load during setup (about a second), which
+  is timed apart.
 
 With the radio on, every beacon reaches every robot on these tables (the
 -110 dBm cutoff lies about 130 m away at 0 dBm), so radio work grows as N^2;
@@ -61,6 +66,7 @@ from radio import medium  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
+from testbed import drive_compiled, raycast_compiled  # noqa: E402
 from testbed.placement import random_poses  # noqa: E402
 from testbed.platforms import EPUCK  # noqa: E402
 from testbed.world import World  # noqa: E402
@@ -100,7 +106,7 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
     return world, population, network
 
 
-UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near")
+UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near", "compiled")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
@@ -108,6 +114,10 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
         field: bool = False) -> dict:
     """One configuration, in this process: rates, layers, peak memory."""
     start = time.perf_counter()
+    raycast_compiled.enabled = "compiled" not in undo
+    if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
+        raycast_compiled.warm()
+        drive_compiled.warm()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
                                        table="range_table" not in undo,
                                        medium_kind="reference" if "array_medium" in undo else "array",
@@ -163,6 +173,7 @@ def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float]:
 def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
     """Wall ms for one IR sweep of every robot: batched ray casts against pymunk queries per ray."""
     world, population, _ = build(n, "population", False)
+    population.proximity_distances_m()  # the compiled sweep loads on its first call
     start = time.perf_counter()
     for _ in range(sweeps):
         population.proximity_distances_m()
@@ -224,6 +235,10 @@ def main() -> None:
         per = [r for r in rows if r["n"] == n and not r["radio"]]
         if len(per) == 2:
             print(f"  N={n:>5} whole run, population / per-robot rtf ratio {per[0]['rtf'] / per[1]['rtf']:.2f}")
+        if raycast_compiled.use_for(n):
+            off = subprocess_one(n, "population", False, per[0]["duration_s"], ("compiled",))
+            print(f"  N={n:>5} whole run, radio off: compiled sweep and drive (numba) rtf {per[0]['rtf']:.2f}, "
+                  f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
     on = subprocess_one(n_radio, "population", True, d_radio)

@@ -82,9 +82,16 @@ class BodyTable:
         """Apply force and torque to the robot bodies for the coming step (explicit drive); none to the others.
 
         Chipmunk clears every body's force after a step, so nothing set before is lost."""
-        out = np.zeros((len(self.state), self.push_stride))
+        out = self.push_buffer()
         f, t = self.push_col
         out[self.rows, f], out[self.rows, f + 1], out[self.rows, t] = fx, fy, torque
+        self.push(out)
+
+    def push_buffer(self) -> np.ndarray:
+        """Zeros, one row per body in the space: ``push`` applies its force and torque columns."""
+        return np.zeros((len(self.state), self.push_stride))
+
+    def push(self, out: np.ndarray) -> None:
         buffer = batch.Buffer()
         buffer.set_float_buf(out.tobytes())
         batch.set_space_bodies(self.space, PUSH, buffer)

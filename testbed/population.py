@@ -25,6 +25,7 @@ import numpy as np
 import simpy
 
 from agents.api import PopulationAgent, PopulationInfo, PopulationObservation, RxBatch
+from testbed import raycast_compiled
 from testbed.raycast import ray_distances_m
 from testbed.robot import Robot
 
@@ -72,8 +73,9 @@ class Population:
         poses = np.column_stack([positions, angles])
         if len(self.radii_m) != len(world.robots):  # robots were added since the last tick
             self.radii_m = np.array([r.platform.radius_m for r in world.robots])
-        everyone = ray_distances_m(poses, self.radii_m, self.offsets_m, self.angles_rad,
-                                   self.platform.proximity_table[-1][0], self.walls)
+        sweep = raycast_compiled.ray_distances_m if raycast_compiled.use_for(len(poses)) else ray_distances_m
+        everyone = sweep(poses, self.radii_m, self.offsets_m, self.angles_rad, self.platform.proximity_table[-1][0],
+                         self.walls)
         distances = everyone[self.ids]
         if world.arena.obstacles or world.arena.movables:  # rare: let pymunk find the other shapes
             for row, robot in enumerate(self.robots):

@@ -20,8 +20,9 @@ import pymunk
 import simpy
 
 from agents.api import Action, Agent, AgentInfo, RxFrame
+from testbed import drive_compiled
 from testbed.arena import MOVABLE, ROBOT, WALL, Arena
-from testbed.bodies import BodyTable
+from testbed.bodies import BodyTable, F
 from testbed.drive import DriveModel, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
@@ -287,7 +288,16 @@ class World:
         contacts, so the velocity read here is the one this step moves with: the odometer needs
         no second read."""
         bodies = self.bodies
-        bodies.read()
+        state = bodies.read()
+        if drive_compiled.use_for(len(self.robots)):  # the same arithmetic in one compiled loop
+            push = bodies.push_buffer()
+            drive_compiled.explicit_step(state, bodies.rows, (bodies.col[F.ANGLE], bodies.col[F.VELOCITY],
+                                                              bodies.col[F.ANGULAR_VELOCITY]),
+                                         self.drives, dt, push, bodies.push_col, self.odometer_m)
+            bodies.push(push)
+            self.space.step(dt)
+            self.physics_steps += 1
+            return
         v = bodies.velocities()
         bodies.push_bodies(*self.drives.traction_forces(bodies.angles(), v, bodies.angular_velocities(), dt))
         self.drives.turn(dt)

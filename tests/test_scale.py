@@ -11,6 +11,7 @@ from radio.config import RadioConfig
 from runs.cli import main
 from runs.scenarios.scale import SCALE, ScaleParams
 from runs.spec import RecordSpec, RunSpec
+from testbed import drive_compiled
 from testbed.arena import Arena
 from testbed.placement import random_poses
 from testbed.platforms import EPUCK
@@ -28,7 +29,9 @@ def crowded_world(n=40, seed=5, noise=False):
     return world, robots
 
 
-def test_batched_ray_casts_equal_pymunk_queries():
+@pytest.mark.parametrize("compiled", [True, False], ids=["numba", "numpy"])
+def test_batched_ray_casts_equal_pymunk_queries(monkeypatch, compiled):
+    monkeypatch.setattr("testbed.raycast_compiled.enabled", compiled)
     world, robots = crowded_world()
     population = world.add_population("epuck", robots, RandomWalkPopulation(), {"beacon_period_s": math.inf})
     batched = population.proximity_distances_m()
@@ -37,6 +40,42 @@ def test_batched_ray_casts_equal_pymunk_queries():
     hits = np.isfinite(reference)
     assert hits.sum() > 40  # the test sees many robots and walls, not only empty rays
     np.testing.assert_allclose(batched[hits], reference[hits], rtol=0, atol=1e-9)
+
+
+def test_the_compiled_sweep_is_the_numpy_sweep_float_for_float():
+    from testbed import raycast, raycast_compiled
+
+    world, robots = crowded_world()
+    population = world.add_population("epuck", robots, RandomWalkPopulation(), {"beacon_period_s": math.inf})
+    population.proximity_distances_m()  # sets the radii
+    poses = np.column_stack([world.bodies.positions(), world.bodies.angles()])
+    args = (poses, population.radii_m, population.offsets_m, population.angles_rad,
+            EPUCK.proximity_table[-1][0], population.walls)
+    compiled, reference = raycast_compiled.ray_distances_m(*args), raycast.ray_distances_m(*args)
+    assert np.isfinite(reference).sum() > 40 and np.array_equal(compiled, reference)
+    assert raycast_compiled.use_for(raycast_compiled.MAX_ROBOTS) and not raycast_compiled.use_for(
+        raycast_compiled.MAX_ROBOTS + 1)
+
+
+def test_the_compiled_explicit_drive_step_is_the_numpy_step_bit_for_bit(monkeypatch):
+    """Pushing, turning, colliding robots and a stopped one, 2 s of explicit-drive steps either way."""
+    runs = []
+    for compiled in (True, False):
+        monkeypatch.setattr("testbed.raycast_compiled.enabled", compiled)
+        world, robots = crowded_world(n=30, seed=2)
+        world = World(world.arena, 2, drive_model="explicit")
+        for p in [r.pose for r in robots]:
+            world.add_robot(EPUCK, p)
+        assert drive_compiled.use_for(len(world.robots)) == compiled
+        for i, r in enumerate(world.robots):
+            r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
+        world.robots[3].stop()
+        world.run(2.0)
+        runs.append((world.poses(), world.odometer_m.copy(), world.drives.wheel_angle_rad.copy(),
+                     sum(r.counters.robot_collisions for r in world.robots)))
+    (poses, odometer, wheels, collisions), reference = runs
+    assert np.array_equal(poses, reference[0]) and np.array_equal(odometer, reference[1])
+    assert np.array_equal(wheels, reference[2]) and collisions == reference[3] > 0
 
 
 def test_population_observations_equal_per_robot_observations():

@@ -1,0 +1,79 @@
+"""The explicit drive's step (``World._drive_explicit``) compiled with numba: traction, wheels and odometer.
+
+At a few dozen robots the numpy step is all call overhead (some twenty array
+operations on ten-element arrays each step, 100 steps a simulated second);
+one compiled loop over the robots does the same arithmetic, operation for
+operation (``DriveTable.traction_forces``, ``DriveTable.turn``, the odometer),
+so the forces, wheel angles and distances are the same floats (tested). Above
+``MAX_ROBOTS`` numpy's per-element speed wins and the numpy step is used.
+Compiled on first use and cached, as ``testbed.raycast_compiled``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from testbed import raycast_compiled
+
+MAX_ROBOTS = 128
+"""Where the numpy step's call overhead stops dominating (``bench/scale.py``)."""
+_compiled = False
+
+
+def _step(state: np.ndarray, rows: np.ndarray, angle_col: int, velocity_col: int, angular_col: int,
+          wheels: np.ndarray, enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray,
+          traction_m_s2: np.ndarray, traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray,
+          dt: float, push: np.ndarray, force_col: int, torque_col: int, wheel_angle: np.ndarray,
+          odometer: np.ndarray) -> None:
+    for i in range(rows.shape[0]):
+        row = rows[i]
+        angle = state[row, angle_col]
+        vx, vy, w = state[row, velocity_col], state[row, velocity_col + 1], state[row, angular_col]
+        left, right = (wheels[i, 0], wheels[i, 1]) if enabled[i] else (0.0, 0.0)
+        speed = wheel_radius[i] * (left + right) / 2
+        angular = wheel_radius[i] * (right - left) / axle[i]
+        dvx, dvy = speed * math.cos(angle) - vx, speed * math.sin(angle) - vy
+        dv = math.hypot(dvx, dvy)
+        cap = traction_m_s2[i] * dt
+        scale = (cap / max(dv, 1e-300) if dv > cap else 1.0) * mass[i] / dt
+        w_cap = traction_rad_s2[i] * dt
+        push[row, force_col] = dvx * scale
+        push[row, force_col + 1] = dvy * scale
+        push[row, torque_col] = min(max(angular - w, -w_cap), w_cap) * moment[i] / dt
+        wheel_angle[i, 0] += left * dt
+        wheel_angle[i, 1] += right * dt
+        odometer[i] += math.hypot(vx, vy) * dt
+
+
+def use_for(robots: int) -> bool:
+    return raycast_compiled.enabled and robots <= MAX_ROBOTS
+
+
+def _compile() -> None:
+    global _step, _compiled
+    from numba import njit
+
+    _step = njit(cache=True)(_step)
+    _compiled = True
+
+
+def warm() -> None:
+    """Compile the step, or load it from the cache, now rather than at the first step."""
+    if not _compiled:
+        _compile()
+    one = np.ones(1)
+    _step(np.zeros((1, 8)), np.zeros(1, np.int64), 0, 1, 3, np.zeros((1, 2)), np.ones(1, bool), one, one, one,
+          one, one, one, 0.01, np.zeros((1, 3)), 0, 2, np.zeros((1, 2)), np.zeros(1))
+
+
+def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int], drives, dt_s: float,
+                  push: np.ndarray, push_cols: tuple[int, int], odometer: np.ndarray) -> None:
+    """Fill ``push`` (bodies, push stride; zeros but for the robots' rows) with every robot's drive force and
+    torque for the coming step, turn the wheels and add the step's distance to ``odometer``, in place."""
+    if not _compiled:
+        _compile()
+    _step(state, rows, *cols, drives.wheels_rad_s, drives.enabled, drives.wheel_radius_m, drives.axle_m,
+          drives.traction_m_s2, drives.traction_rad_s2, drives.mass_kg, drives.moment_kg_m2, dt_s, push,
+          *push_cols, drives.wheel_angle_rad, odometer)

@@ -1,0 +1,119 @@
+"""The IR sweep of ``testbed.raycast`` compiled with numba: every robot's rays against every disc and wall.
+
+At a few dozen robots the numpy sweep is all call overhead (a k-d tree built
+and some forty array operations for 80 rays); a compiled double loop over
+rays, discs and wall capsules does the same geometry in a few microseconds.
+The arithmetic is ``raycast``'s term by term, so results agree with it (and
+with pymunk's ``segment_query_first``) to floating-point rounding (tested).
+The loop tests every pair, so its work grows as N^2: beyond ``MAX_ROBOTS`` the
+numpy sweep's k-d tree wins, and ``raycast.ray_distances_m`` is used.
+
+The kernels are compiled on first use and cached next to this file
+(``cache=True``): the first process after an install compiles them (a few
+seconds), every later one loads them (about a second, measured under load:
+numba's import and its cache; ``bench/scale.py`` times setup apart).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+enabled = True
+"""Whether populations use the compiled sweep where it pays; ``bench/scale.py`` turns it off to measure it."""
+MAX_ROBOTS = 128
+"""Up to this many robots the compiled all-pairs loop beats the numpy sweep's k-d tree (at 100 robots by
+1.8x, at 1,000 it is 8x slower: ``bench/scale.py``)."""
+
+
+def _disc_alpha(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float, r: float) -> float:
+    mx, my = ox - cx, oy - cy
+    a = dx * dx + dy * dy
+    b = mx * dx + my * dy
+    c = mx * mx + my * my - r * r
+    disc = b * b - a * c
+    if disc < 0:
+        return math.inf
+    alpha = (-b - math.sqrt(disc)) / a
+    return alpha if 0.0 <= alpha <= 1.0 else math.inf
+
+
+def _capsule_alpha(ox: float, oy: float, dx: float, dy: float, ax: float, ay: float, bx: float, by: float,
+                   r: float) -> float:
+    sx, sy = bx - ax, by - ay
+    length = math.sqrt(sx * sx + sy * sy)
+    nx, ny = -sy / length, sx / length
+    side = (ox - ax) * nx + (oy - ay) * ny
+    sign = 1.0 if side >= 0 else -1.0
+    px, py = ax + nx * sign * r, ay + ny * sign * r
+    denom = dx * nx + dy * ny
+    best = math.inf
+    if denom != 0:
+        alpha = ((px - ox) * nx + (py - oy) * ny) / denom
+        along = ((ox + alpha * dx - px) * sx + (oy + alpha * dy - py) * sy) / (length * length)
+        if 0.0 <= alpha <= 1.0 and 0.0 <= along <= 1.0:
+            best = alpha
+    return min(best, _disc_alpha(ox, oy, dx, dy, ax, ay, r), _disc_alpha(ox, oy, dx, dy, bx, by, r))
+
+
+def _sweep(poses: np.ndarray, radii: np.ndarray, offsets: np.ndarray, angles: np.ndarray, range_m: float,
+           starts: np.ndarray, ends: np.ndarray, wall_radius: float) -> np.ndarray:
+    n, k = poses.shape[0], angles.shape[0]
+    out = np.empty((n, k))
+    ca = np.empty(k)
+    sa = np.empty(k)
+    for q in range(k):
+        ca[q], sa[q] = range_m * math.cos(angles[q]), range_m * math.sin(angles[q])
+    for i in range(n):
+        x, y, h = poses[i, 0], poses[i, 1], poses[i, 2]
+        c, s = math.cos(h), math.sin(h)
+        for q in range(k):
+            ox = x + c * offsets[q, 0] - s * offsets[q, 1]
+            oy = y + s * offsets[q, 0] + c * offsets[q, 1]
+            dx, dy = c * ca[q] - s * sa[q], s * ca[q] + c * sa[q]
+            best = math.inf
+            for j in range(n):
+                if j != i:
+                    best = min(best, _disc_alpha(ox, oy, dx, dy, poses[j, 0], poses[j, 1], radii[j]))
+            for w in range(starts.shape[0]):
+                best = min(best, _capsule_alpha(ox, oy, dx, dy, starts[w, 0], starts[w, 1], ends[w, 0], ends[w, 1],
+                                                wall_radius))
+            out[i, q] = best * range_m
+    return out
+
+
+_compiled = False
+
+
+def _compile() -> None:
+    """Replace the three functions by their numba versions (each calls the others by their global names)."""
+    global _disc_alpha, _capsule_alpha, _sweep, _compiled
+    from numba import njit
+
+    _disc_alpha = njit(cache=True)(_disc_alpha)
+    _capsule_alpha = njit(cache=True)(_capsule_alpha)
+    _sweep = njit(cache=True)(_sweep)
+    _compiled = True
+
+
+def warm() -> None:
+    """Compile the sweep, or load it from the cache, now rather than at the first sweep."""
+    ray_distances_m(np.zeros((2, 3)), np.full(2, 0.1), np.zeros((1, 2)), np.zeros(1), 1.0)
+
+
+def use_for(robots: int) -> bool:
+    """Whether a sweep of this many robots should run compiled."""
+    return enabled and robots <= MAX_ROBOTS
+
+
+def ray_distances_m(poses: np.ndarray, radii_m: np.ndarray, offsets_m: np.ndarray, angles_rad: np.ndarray,
+                    range_m: float, walls: tuple[np.ndarray, np.ndarray, float] | None = None) -> np.ndarray:
+    """``raycast.ray_distances_m``, compiled."""
+    if not _compiled:
+        _compile()
+    starts, ends, radius = walls if walls is not None else (np.zeros((0, 2)), np.zeros((0, 2)), 0.0)
+    return _sweep(np.ascontiguousarray(poses, float), np.ascontiguousarray(radii_m, float),
+                  np.ascontiguousarray(offsets_m, float), np.ascontiguousarray(angles_rad, float), float(range_m),
+                  np.ascontiguousarray(starts, float).reshape(-1, 2), np.ascontiguousarray(ends, float).reshape(-1, 2),
+                  float(radius))
