@@ -34,7 +34,7 @@ class BodyTable:
         self.push_col, self.push_stride = (push[F.FORCE][0], push[F.TORQUE][0]), push.float_stride
         self.bodies: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
-        self._ids = np.zeros(0, np.uintp)
+        self._ids = b""
         self._buffer = batch.Buffer()
         self.rows = np.zeros(0, int)
         self.control_rows = np.zeros(0, int)
@@ -45,18 +45,18 @@ class BodyTable:
         self.bodies.append(body)
         if control is not None:
             self.controls.append(control)
-        self._ids = np.zeros(0, np.uintp)  # look the rows up again
+        self._ids = b""  # look the rows up again
 
     def read(self) -> np.ndarray:
         """(bodies in the space, stride) floats; robot i's row is ``rows[i]``."""
         self._buffer.clear()
         batch.get_space_bodies(self.space, FLAGS, self._buffer)
-        ids = np.frombuffer(self._buffer.int_buf(), np.uintp)
-        if not np.array_equal(ids, self._ids):
-            row_of = {int(i): r for r, i in enumerate(ids)}
+        ids = bytes(self._buffer.int_buf())
+        if ids != self._ids:  # compared as bytes: numpy's array_equal cost as much as the read
+            row_of = {int(i): r for r, i in enumerate(np.frombuffer(ids, np.uintp))}
             self.rows = np.array([row_of[b.id] for b in self.bodies], int)
             self.control_rows = np.array([row_of[b.id] for b in self.controls], int)
-            self._ids = ids.copy()
+            self._ids = ids
         self.state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
         return self.state
 
