@@ -35,25 +35,43 @@ def group_alive(pgid: int) -> bool:
         return False
 
 
-def test_sigint_to_a_two_job_run_keeps_what_finished_and_resumes_to_the_same_bytes(tmp_path):
-    whole, cut = tmp_path / "whole", tmp_path / "cut"
-    assert start_testbed(*ARGS, "--out", str(whole), "--jobs", "2").wait(timeout=300) == 0
-    proc = start_testbed(*ARGS, "--out", str(cut), "--jobs", "2")
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory) -> Path:
+    """The experiment run without interruption: what an interrupted and resumed one must equal."""
+    out = tmp_path_factory.mktemp("whole") / "whole"
+    assert start_testbed(*ARGS, "--out", str(out), "--jobs", "2").wait(timeout=300) == 0
+    return out
+
+
+def interrupted_after_a_run(out: Path, send) -> subprocess.Popen:
+    """A two-job run into ``out``, and ``send(pid)`` once its first run is checkpointed."""
+    proc = start_testbed(*ARGS, "--out", str(out), "--jobs", "2")
     deadline = time.monotonic() + 240
-    while not list((cut / ".progress").glob("*.json")) if (cut / ".progress").exists() else True:
+    while not list((out / ".progress").glob("*.json")) if (out / ".progress").exists() else True:
         assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    send(proc.pid)
+    return proc
+
+
+def gone(pgid: int) -> bool:
+    """Whether the process group is empty within 5 s: no worker outlived the parent."""
+    for _ in range(100):
+        if not group_alive(pgid):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_sigint_to_a_two_job_run_keeps_what_finished_and_resumes_to_the_same_bytes(tmp_path, whole):
+    cut = tmp_path / "cut"
+    proc = interrupted_after_a_run(cut, lambda pid: os.killpg(pid, signal.SIGINT))  # a terminal's Ctrl-C
     assert proc.wait(timeout=60) == 130
     kept = sorted(p.stem for p in (cut / ".progress").glob("*.json"))
     assert 1 <= len(kept) < 8, kept  # queued runs were cancelled, not run and thrown away
     err = proc.stderr.read().strip()
     assert len(err.splitlines()) == 1 and "runs finished and kept" in err and "resume" in err, err
-    for _ in range(100):  # the workers are gone with the parent
-        if not group_alive(proc.pid):
-            break
-        time.sleep(0.05)
-    assert not group_alive(proc.pid)
+    assert gone(proc.pid)
     rows = (cut / "runs.csv").read_text().splitlines()[1:]
     assert [r.split(",")[0] for r in rows] == kept  # the tables of what finished, in run order
     assert not list(cut.rglob(".*.tmp"))
@@ -62,24 +80,14 @@ def test_sigint_to_a_two_job_run_keeps_what_finished_and_resumes_to_the_same_byt
     assert digest(cut) == digest(whole)
 
 
-def test_sigterm_to_the_parent_alone_stops_its_workers_and_keeps_what_finished(tmp_path):
+def test_sigterm_to_the_parent_alone_stops_its_workers_and_keeps_what_finished(tmp_path, whole):
     """``kill PID`` (and a batch scheduler's time limit) sends SIGTERM to the parent only: it keeps the finished
     runs and stops its workers as Ctrl-C does, where SIGTERM's default left them running without it."""
-    whole, cut = tmp_path / "whole", tmp_path / "cut"
-    assert start_testbed(*ARGS, "--out", str(whole), "--jobs", "2").wait(timeout=300) == 0
-    proc = start_testbed(*ARGS, "--out", str(cut), "--jobs", "2")
-    deadline = time.monotonic() + 240
-    while not list((cut / ".progress").glob("*.json")) if (cut / ".progress").exists() else True:
-        assert proc.poll() is None and time.monotonic() < deadline, "no run finished"
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGTERM)
+    cut = tmp_path / "cut"
+    proc = interrupted_after_a_run(cut, lambda pid: os.kill(pid, signal.SIGTERM))
     assert proc.wait(timeout=60) == 128 + signal.SIGTERM
     assert "runs finished and kept" in proc.stderr.read()
-    for _ in range(100):
-        if not group_alive(proc.pid):
-            break
-        time.sleep(0.05)
-    assert not group_alive(proc.pid)  # no worker outlived the parent
+    assert gone(proc.pid)
     assert start_testbed(*ARGS, "--out", str(cut), "--jobs", "2").wait(timeout=300) == 0
     assert digest(cut) == digest(whole)
 
