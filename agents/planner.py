@@ -7,8 +7,10 @@ turns. Two costs:
 
 - ``max_radius_m = 0``: the shortest path, breadth-first distances descended
   from the start (8-connected). It hugs corners at the inflated clearance.
-- ``max_radius_m > 0``: the cost of Player's ``wavefront`` driver, which the
-  paper's robots ran (Player's ``plan_plan.c``, ``update_plan``): Dijkstra
+- ``max_radius_m > 0``: the cost of Player's ``wavefront`` driver (Player's
+  ``plan_plan.c``, ``update_plan``). The paper's robots ran on Player (Sec.
+  VI); its own "dual wavefront" planner (its reference [7]) is not given, so
+  the model takes the cost of the wavefront planner Player ships: Dijkstra
   from the goal over 8-connected cells, each step costing its length plus
   ``dist_penalty * (max_radius_m - clearance)`` for a cell nearer a wall
   than ``max_radius_m`` (Player's defaults: 1 m and 1.0, the penalty in

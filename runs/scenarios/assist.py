@@ -124,8 +124,8 @@ class AssistParams(Strict):
     planner: Literal["shortest", "player_wavefront"] = "shortest"
     """The leader's path cost (``agents.planner``): ``shortest`` (the model before) hugs corners at the
     planner's clearance; ``player_wavefront``, the cost of Player's wavefront driver with its defaults
-    (walls penalised within 1 m), which the paper's robots ran on Player, keeps to the middle of
-    corridors and doorways."""
+    (walls penalised within 1 m; the paper's robots ran on Player, its own "dual wavefront" planner is
+    not given), keeps to the middle of corridors and doorways."""
     lineup_sd_m: float = Field(0.0, ge=0, le=0.2)
     """How far from its place in line each simple robot stands at Start (Gaussian, per axis): the paper's
     operators lined the teams up by hand (approximate; 0: exactly in line)."""
