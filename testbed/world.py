@@ -295,15 +295,13 @@ class World:
                                                               bodies.col[F.ANGULAR_VELOCITY]),
                                          self.drives, dt, push, bodies.push_col, self.odometer_m)
             bodies.push(push)
-            self.space.step(dt)
-            self.physics_steps += 1
-            return
-        v = bodies.velocities()
-        bodies.push_bodies(*self.drives.traction_forces(bodies.angles(), v, bodies.angular_velocities(), dt))
-        self.drives.turn(dt)
+        else:
+            v = bodies.velocities()
+            bodies.push_bodies(*self.drives.traction_forces(bodies.angles(), v, bodies.angular_velocities(), dt))
+            self.drives.turn(dt)
+            self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
         self.space.step(dt)
         self.physics_steps += 1
-        self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
 
     def _drive_each(self, dt: float) -> None:
         """The same step robot by robot: faster for a few robots (no batch buffers), bit-identical (tested).
