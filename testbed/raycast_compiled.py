@@ -9,9 +9,9 @@ The loop tests every pair, so its work grows as N^2: beyond ``MAX_ROBOTS`` the
 numpy sweep's k-d tree wins, and ``raycast.ray_distances_m`` is used.
 
 The kernels are compiled on first use and cached next to this file
-(``cache=True``): the first process after an install compiles them (a few
-seconds), every later one loads them (about a second, measured under load:
-numba's import and its cache; ``bench/scale.py`` times setup apart).
+(``cache=True``): the first process after an install compiles them (1.9 s
+in a fresh clone here), every later one loads them (0.65 s: numba's import
+and its cache; ``bench/scale.py`` loads them during setup, timed apart).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ import numpy as np
 enabled = True
 """Whether populations use the compiled sweep where it pays; ``bench/scale.py`` turns it off to measure it."""
 MAX_ROBOTS = 128
-"""Up to this many robots the compiled all-pairs loop beats the numpy sweep's k-d tree (at 100 robots by
-1.8x, at 1,000 it is 8x slower: ``bench/scale.py``)."""
+"""Up to this many robots the compiled all-pairs loop beats the numpy sweep's k-d tree: one sweep timed both
+ways on a loaded core was 1.8x faster at 100 robots and 8x slower at 1,000."""
 
 
 def _disc_alpha(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float, r: float) -> float:
