@@ -200,21 +200,23 @@ def assemble(out: Path, runs: list[RunSpec], shown: list[str]) -> list[RunSpec]:
 
 @contextlib.contextmanager
 def exit_on_second_interrupt(before_exit: Callable[[], None] = lambda: None) -> Iterator[None]:
-    """While the finished runs are being kept and the workers stopped, Ctrl-C ends the process at once
-    (main thread only), after ``before_exit`` (which must not block: it kills the workers)."""
+    """While the finished runs are being kept and the workers stopped, Ctrl-C or SIGTERM ends the process at
+    once with 128 + the signal (main thread only), after ``before_exit`` (which must not block: it kills the
+    workers)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def leave(*_: object) -> None:
+    def leave(signum: int, _: object) -> None:
         before_exit()
         discard_in_flight()
-        os._exit(130)
-    previous = signal.signal(signal.SIGINT, leave)
+        os._exit(128 + signum)
+    previous = {sig: signal.signal(sig, leave) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, before in previous.items():
+            signal.signal(sig, before)
 
 
 @contextlib.contextmanager

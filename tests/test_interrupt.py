@@ -105,16 +105,19 @@ def test_sigint_in_process_keeps_finished_runs(tmp_path, jobs):
     assert (out / "runs.csv").read_text().count("\n") >= 2
 
 
-def test_a_second_ctrl_c_while_finished_runs_are_kept_exits_at_once():
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_a_second_interrupt_while_finished_runs_are_kept_exits_at_once(name):
     """The keeping (checkpoints, tables) runs under ``exit_on_second_interrupt``: a SIGINT there leaves with
-    130 at once, where it used to hang the parent on blocked workers for good."""
+    130 at once, where it used to hang the parent on blocked workers for good; a SIGTERM with 143, after the
+    same killing of the workers (before, it fell to the first handler, which leaves without killing them)."""
     script = ("import os, signal, time\n"
               "from runs.runner import exit_on_second_interrupt\n"
-              "with exit_on_second_interrupt():\n"
-              "    os.kill(os.getpid(), signal.SIGINT)\n"
+              "with exit_on_second_interrupt(lambda: print('workers killed', flush=True)):\n"
+              f"    os.kill(os.getpid(), signal.{name})\n"
               "    time.sleep(30)\n")
     start = time.monotonic()
-    assert subprocess.run([sys.executable, "-c", script], cwd=ROOT, timeout=20).returncode == 130
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, timeout=20, capture_output=True, text=True)
+    assert done.returncode == 128 + getattr(signal, name) and done.stdout == "workers killed\n"
     assert time.monotonic() - start < 15
 
 
