@@ -4,9 +4,10 @@ At a few dozen robots the numpy step is all call overhead (some twenty array
 operations on ten-element arrays each step, 100 steps a simulated second);
 one compiled loop over the robots does the same arithmetic, operation for
 operation (``DriveTable.traction_forces``, ``DriveTable.turn``, the odometer),
-so the forces, wheel angles and distances are the same floats (tested). Above
-``MAX_ROBOTS`` numpy's per-element speed wins and the numpy step is used.
-Compiled on first use and cached, as ``testbed.raycast_compiled``.
+so the forces, wheel angles and distances are the same floats (tested). It
+serves the worlds the compiled sweep serves (``raycast_compiled.use_for``:
+its switch and its robot limit; the step alone was not timed at other
+limits). Compiled on first use and cached, as the sweep is.
 """
 
 from __future__ import annotations
@@ -17,8 +18,6 @@ import numpy as np
 
 from testbed import raycast_compiled
 
-MAX_ROBOTS = 128
-"""Where the numpy step's call overhead stops dominating (``bench/scale.py``)."""
 _compiled = False
 
 
@@ -47,8 +46,8 @@ def _step(state: np.ndarray, rows: np.ndarray, angle_col: int, velocity_col: int
         odometer[i] += math.hypot(vx, vy) * dt
 
 
-def use_for(robots: int) -> bool:
-    return raycast_compiled.enabled and robots <= MAX_ROBOTS
+use_for = raycast_compiled.use_for
+"""Whether a world of this many robots steps compiled."""
 
 
 def _compile() -> None:
