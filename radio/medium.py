@@ -130,14 +130,15 @@ class Medium:
                  on_fate: Callable[[Frame, int, str, float, float], None],
                  on_frame: Callable[[int, Frame, float, float], None],
                  on_fates: Callable[[Frame, np.ndarray, str], None] | None = None,
-                 on_frames: Callable[[Frame, np.ndarray, list[int], list[float]], None] | None = None) -> None:
+                 on_frames: Callable[[Frame, np.ndarray, np.ndarray, np.ndarray], None] | None = None) -> None:
         """``on_fate(frame, receiver, fate, rssi_dbm, sinr_db)`` records a frame lost on the air;
         ``on_frame(receiver, frame, rssi_dbm, sinr_db)`` hands over a frame that arrived intact;
         ``on_fates(frame, rows, fate)``, if given, counts many losses at once (``rows``: the receivers'
         rows, see ``row_of``): then ``on_fate`` is called only while ``ordered`` is true (when every loss
         must be logged, in order);
         ``on_frames(frame, rows, rssi_dbm, sinr_db)``, if given, takes the frames that arrived intact at
-        many receivers at once (in order), while ``ordered`` is false."""
+        many receivers at once (in order; RSSI as an int array, SINR as a float array), while ``ordered``
+        is false."""
         self.env, self.config, self.shadowing = env, config, shadowing
         self.errors, self.fading = errors, fading
         self.on_fate, self.on_frame, self.on_fates, self.on_frames = on_fate, on_frame, on_fates, on_frames
@@ -419,10 +420,12 @@ class Medium:
         idle = ~transmitting & (~locked | take)
         lock = idle & (sinr_db >= self.config.sync_threshold_db)
         lost = idle & ~lock
-        fate = np.full(len(rows), "", object)
-        fate[transmitting | (locked & ~take)] = "busy"
-        fate[lost] = np.where(interference[lost] > floor, "collision", "noise")
+        busy = transmitting | (locked & ~take)
+        collided = lost & (interference > floor)
         if self.ordered:
+            fate = np.full(len(rows), "", object)
+            fate[busy] = "busy"
+            fate[lost] = np.where(collided[lost], "collision", "noise")
             rssi = np.round(10 * np.log10(p)).astype(int).tolist()
             for k in np.flatnonzero((fate != "") | take).tolist():
                 if take[k]:
@@ -432,10 +435,9 @@ class Medium:
         else:
             if take.any():
                 self._report_lost(rows[take], "collision")
-            for name in ("busy", "collision", "noise"):
-                which = rows[fate == name]
-                if len(which):
-                    self.on_fates(tx.frame, which, name)
+            for name, which in (("busy", busy), ("collision", collided), ("noise", lost & ~collided)):
+                if which.any():
+                    self.on_fates(tx.frame, rows[which], name)
         new = rows[lock]
         r["locked_tx"][new], r["power_mw"][new] = tx.tx_id, p[lock]
         r["last_s"][new] = r["start_s"][new] = self.env.now
@@ -484,10 +486,19 @@ class Medium:
         ok = self.errors.random(len(mine)) < np.exp(r["log_success"][mine])
         power = r["power_mw"][mine]
         sinr = np.where(r["min_sinr"][mine] < math.inf, r["min_sinr"][mine], power / self.noise_mw)
-        rssi = np.round(10 * np.log10(power)).astype(int).tolist()
-        sinr_db = (10 * np.log10(sinr)).tolist()
+        rssi_array = np.round(10 * np.log10(power)).astype(int)
+        sinr_array = 10 * np.log10(sinr)
         fates = np.where(r["interfered"][mine], "collision", "noise")
         r["locked_tx"][mine] = -1
+        if not self.ordered and self.on_frames is not None:
+            if ok.any():
+                self.on_frames(tx.frame, mine[ok], rssi_array[ok], sinr_array[ok])
+            for name in ("collision", "noise"):
+                which = mine[~ok & (fates == name)]
+                if len(which):
+                    self.on_fates(tx.frame, which, name)
+            return
+        rssi, sinr_db = rssi_array.tolist(), sinr_array.tolist()
         if self.ordered:
             for k, row in enumerate(mine.tolist()):
                 if ok[k]:
@@ -495,12 +506,8 @@ class Medium:
                 else:
                     self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
             return
-        arrived = np.flatnonzero(ok).tolist()
-        if self.on_frames is not None and arrived:
-            self.on_frames(tx.frame, mine[ok], [rssi[k] for k in arrived], [sinr_db[k] for k in arrived])
-        else:
-            for k in arrived:
-                self.on_frame(self._order[int(mine[k])], tx.frame, rssi[k], sinr_db[k])
+        for k in np.flatnonzero(ok).tolist():
+            self.on_frame(self._order[int(mine[k])], tx.frame, rssi[k], sinr_db[k])
         for name in ("collision", "noise"):
             which = mine[~ok & (fates == name)]
             if len(which):

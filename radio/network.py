@@ -77,7 +77,7 @@ class RadioNetwork:
         self.counters: dict[int, NodeCounters] = {}
         self.node_config: dict[int, RadioConfig] = {}
         self.on_receive: Callable[[int, bytes, int, float, float], None] = lambda *frame: None
-        self.bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, list[int], float], None]] | None = None
+        self.bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, np.ndarray, float], None]] | None = None
         """(``on_receive``, ``receive_many(nodes, payload, source, rssi_dbm, t_s)``): a broadcast's intact
         copies go to ``receive_many`` in one call, while ``on_receive`` is still the first."""
         self.receive_listeners: list[Callable[[int, bytes, int, float, float], None]] = []
@@ -175,12 +175,12 @@ class RadioNetwork:
         if frame.kind == "data":
             self._bulk[fate][rows] += 1
 
-    def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: list[int], sinr_db: list[float]) -> None:
+    def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: np.ndarray, sinr_db: np.ndarray) -> None:
         """``frame`` arrived intact at many receivers (medium rows, in order): ``_on_frame`` for each, in bulk
         for a broadcast data frame (the medium calls this only while nothing is logged)."""
-        ids = self.medium.node_ids()[rows].tolist()
         if frame.kind != "data" or frame.destination != BROADCAST:
-            for receiver, rssi, sinr in zip(ids, rssi_dbm, sinr_db, strict=True):
+            ids = self.medium.node_ids()[rows].tolist()
+            for receiver, rssi, sinr in zip(ids, rssi_dbm.tolist(), sinr_db.tolist(), strict=True):
                 self._on_frame(receiver, frame, rssi, sinr)
             return
         enabled, drop_prob = (flags[rows] for flags in self._host_flags())
@@ -200,14 +200,15 @@ class RadioNetwork:
         listeners = self.receive_listeners
         if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:
             nodes = self.medium.node_ids()[rows[delivered]]
-            powers = [r for r, ok in zip(rssi_dbm, delivered.tolist(), strict=True) if ok]
+            powers = rssi_dbm[delivered]
             self.bulk_receiver[1](nodes, frame.payload, frame.source, powers, now)
             if listeners:
-                for node, rssi in zip(nodes.tolist(), powers, strict=True):
+                for node, rssi in zip(nodes.tolist(), powers.tolist(), strict=True):
                     for listener in listeners:
                         listener(node, frame.payload, frame.source, float(rssi), now)
             return
-        for node, rssi, ok in zip(ids, rssi_dbm, delivered.tolist(), strict=True):
+        ids = self.medium.node_ids()[rows].tolist()
+        for node, rssi, ok in zip(ids, rssi_dbm.tolist(), delivered.tolist(), strict=True):
             if ok:
                 on_receive(node, frame.payload, frame.source, float(rssi), now)
                 for listener in listeners:

@@ -63,14 +63,31 @@ _BINOM = np.array([math.comb(16, int(k)) for k in _K], float)
 _SIGN = np.where(_K % 2 == 0, 1.0, -1.0)
 
 
+BER_ZERO_SINR = 80.0
+"""From this linear SINR (19 dB) on, every term of the annex-E sum is exp(-800) or smaller, which is 0.0 in
+floats: the BER is exactly 0 and the terms need not be computed (on a dense table most receivers are there)."""
+
+
 def oqpsk_ber(sinr_linear):
     """IEEE 802.15.4-2006 annex E: BER = 8/15 * 1/16 * sum_{k=2}^{16} (-1)^k C(16,k) exp(20 g (1/k - 1)).
 
     ``g`` is the linear SINR. The terms shrink with k, so the alternating sum is
     well conditioned for g >= 0; it is clipped to [0, 0.5] for g < 0 (SINR
     below 0 in linear terms is impossible; tiny negative rounding is not).
+    The sum is evaluated only where ``g < BER_ZERO_SINR``: elsewhere it is
+    exactly 0, and each element's sum does not depend on the others.
     """
     g = np.maximum(np.asarray(sinr_linear, float), 0.0)
+    weak = ~(g >= BER_ZERO_SINR)  # NaN stays in the sum, as before
+    if weak.all():
+        return _annex_e_ber(g)
+    ber = np.zeros(g.shape)
+    if weak.any():
+        ber[weak] = _annex_e_ber(g[weak])
+    return ber
+
+
+def _annex_e_ber(g: np.ndarray) -> np.ndarray:
     terms = _SIGN * _BINOM * np.exp(20.0 * g[..., None] * (1.0 / _K - 1.0))
     ber = (8.0 / 15.0) * (1.0 / 16.0) * terms.sum(axis=-1)
     return np.clip(ber, 0.0, 0.5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import pymunk
@@ -47,6 +48,8 @@ class Robot:
         self.encoders = WheelEncoders(platform, streams.get(f"{prefix}/odometry"), sensor_noise)
         self.counters = RobotCounters()
         self.alive = True
+        self.on_stop: Callable[[Robot], None] | None = None
+        """Called once when the robot dies (the world keeps an array of who is alive for bulk delivery)."""
         self.leds: tuple[int, ...] | None = None
         self.pan_tilt: PanTiltUnit | None = None
         """A pan-tilt camera mount, on robots that carry one (``testbed.pan_tilt``)."""
@@ -92,3 +95,5 @@ class Robot:
         """A dead robot: wheels stop for good, the body stays as an obstacle."""
         self.alive = False
         self.drive.enabled = False
+        if self.on_stop is not None:
+            self.on_stop(self)

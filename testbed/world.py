@@ -42,7 +42,7 @@ class Radio(Protocol):
     """What the world needs of a radio network (``radio.network.RadioNetwork``)."""
 
     on_receive: Callable[[int, bytes, int, float, float], None]
-    bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, list[int], float], None]] | None
+    bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, np.ndarray, float], None]] | None
 
     def send(self, source: int, payload: bytes, destination: int) -> None: ...
 
@@ -82,6 +82,9 @@ class World:
         self.inboxes: dict[int, list[RxFrame]] = {}
         self._population_of: list[Any] = []
         """Robot id -> the ``Population`` that ticks it (None: its own agent, frames into ``inboxes``)."""
+        self._delivery: tuple[list[Any], np.ndarray] | None = None
+        """``_population_of`` as arrays for bulk delivery: the populations, and per robot id the index of its
+        population (-1: its own agent; -2: dead); rebuilt when a robot is added, joins a population or dies."""
         self._control_written: list[tuple[float, float, float] | None] = []
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
@@ -122,6 +125,8 @@ class World:
         self._by_shape[robot.shape] = robot
         self.inboxes[robot.id] = []
         self._population_of.append(None)
+        self._delivery = None
+        robot.on_stop = self._robot_stopped
         if self.radio is not None:
             self._join_radio(robot)
         return robot
@@ -154,25 +159,37 @@ class World:
         if node in self.inboxes and self.robots[node].alive:
             self.deliver(node, RxFrame(payload, source, rssi_dbm, t_s))
 
-    def _receive_many(self, nodes: np.ndarray, payload: bytes, source: int, rssi_dbm: list[int],
+    def _receive_many(self, nodes: np.ndarray, payload: bytes, source: int, rssi_dbm: np.ndarray,
                       t_s: float) -> None:
-        """One broadcast's intact copies at ``nodes``: ``_receive`` for each, but a population's robots get
-        theirs as one chunk of arrays."""
-        robots, members = self.robots, self._population_of
-        rssi = [float(r) for r in rssi_dbm]
-        by_population: dict[int, tuple[Any, list[int], list[float]]] = {}
-        for node, power in zip(nodes.tolist(), rssi, strict=True):
-            if node >= len(robots) or not robots[node].alive:  # not a robot (a basestation), or dead
-                continue
-            population = members[node]
-            if population is None:
-                self.deliver(node, RxFrame(payload, source, power, t_s))
-            else:
-                _, ids, powers = by_population.setdefault(id(population), (population, [], []))
-                ids.append(node)
-                powers.append(power)
-        for population, ids, powers in by_population.values():
-            population.receive(ids, payload, source, powers, t_s)
+        """One broadcast's intact copies at ``nodes`` (radio node ids, in order) with their RSSI: ``_receive``
+        for each, but a population's robots get theirs as one chunk of arrays."""
+        populations, member = self._delivery_rows()
+        known = nodes < len(member)  # not a robot: a basestation
+        group = np.full(len(nodes), -2)
+        group[known] = member[nodes[known]]
+        for k in np.flatnonzero(group == -1).tolist():  # robots with agents of their own
+            self.deliver(int(nodes[k]), RxFrame(payload, source, float(rssi_dbm[k]), t_s))
+        for index, population in enumerate(populations):
+            mine = group == index
+            if mine.any():
+                population.receive(nodes[mine], payload, source, rssi_dbm[mine], t_s)
+
+    def _delivery_rows(self) -> tuple[list[Any], np.ndarray]:
+        if self._delivery is None:
+            populations: list[Any] = []
+            member = np.full(len(self.robots), -1)
+            for robot, population in zip(self.robots, self._population_of, strict=True):
+                if not robot.alive:
+                    member[robot.id] = -2
+                elif population is not None:
+                    if population not in populations:
+                        populations.append(population)
+                    member[robot.id] = populations.index(population)
+            self._delivery = (populations, member)
+        return self._delivery
+
+    def _robot_stopped(self, robot: Robot) -> None:
+        self._delivery = None
 
     def add_sensor(self, robot: Robot, field: str, read: Callable[[float], Any]) -> None:
         """Fill ``Observation.<field>`` of ``robot`` with ``read(t_s)`` at every control tick."""
@@ -251,6 +268,7 @@ class World:
             if self._population_of[robot.id] is not None:
                 raise ValueError(f"robot {robot.id} is in a population already")
             self._population_of[robot.id] = population
+        self._delivery = None
 
     def poses(self) -> np.ndarray:
         """(N, 3) array of x, y, heading."""

@@ -241,6 +241,19 @@ def test_scalar_ber_equals_the_vectorized_annex_e_sum():
     np.testing.assert_allclose(scalar, phy.oqpsk_ber(g), rtol=1e-9, atol=1e-12)
 
 
+def test_ber_skips_only_terms_that_are_exactly_zero():
+    # the whole sum at every g, as before the shortcut, against the shortcut on mixed and on split arrays
+    rng = np.random.default_rng(5)
+    g = np.concatenate([rng.uniform(0, 120, 5000), 10 ** rng.uniform(-3, 5, 5000), [phy.BER_ZERO_SINR, 0.0]])
+    whole = phy._annex_e_ber(g)
+    assert np.all(whole[g >= phy.BER_ZERO_SINR] == 0.0) and np.any(whole[g < phy.BER_ZERO_SINR] > 0)
+    assert phy.oqpsk_ber(g).tobytes() == whole.tobytes()
+    weak = g[g < 20]
+    assert phy.oqpsk_ber(weak).tobytes() == phy._annex_e_ber(weak).tobytes()
+    assert phy.oqpsk_ber(g[:7]).tobytes() == whole[:7].tobytes()
+    assert phy.oqpsk_ber(1e6) == 0.0 and phy.oqpsk_ber(0.0) == 0.5
+
+
 def test_kept_link_shadowing_equals_links_drawn_each_time(monkeypatch):
     from radio import medium
 
