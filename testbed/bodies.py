@@ -27,6 +27,9 @@ class BodyTable:
         layout = batch.get_body_layout(FLAGS)
         self.stride = layout.float_stride
         self.col = {f: layout[f][0] for f in (F.ANGLE, F.POSITION, F.VELOCITY, F.ANGULAR_VELOCITY)}
+        self.motion_cols = (self.col[F.ANGLE], self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY])
+        """The state's columns of angle, velocity (x; y follows) and angular velocity (looked up once: a
+        flag enum hashes slowly, and the compiled drive step asks every step)."""
         write = batch.get_body_layout(WRITE)
         self.write_col = {f: write[f][0] for f in (F.VELOCITY, F.ANGULAR_VELOCITY)}
         self.write_stride = write.float_stride
@@ -39,6 +42,7 @@ class BodyTable:
         self.rows = np.zeros(0, int)
         self.control_rows = np.zeros(0, int)
         self.state = np.zeros((0, self.stride))
+        self._push: tuple[np.ndarray, batch.Buffer] | None = None
 
     def add(self, body: pymunk.Body, control: pymunk.Body | None) -> None:
         """``control``: the robot's kinematic control body (joint drive), or None (explicit drive)."""
@@ -88,12 +92,26 @@ class BodyTable:
         self.push(out)
 
     def push_buffer(self) -> np.ndarray:
-        """Zeros, one row per body in the space: ``push`` applies its force and torque columns."""
-        return np.zeros((len(self.state), self.push_stride))
+        """Zeros, one row per body in the space: ``push`` applies its force and torque columns.
+
+        The same array every step while the space holds as many bodies, lent to pymunk once
+        (``Buffer.set_float_buf`` keeps it, without a copy), so a step allocates nothing here."""
+        shape = (len(self.state), self.push_stride)
+        if self._push is None or self._push[0].shape != shape:
+            out = np.zeros(shape)
+            buffer = batch.Buffer()
+            buffer.set_float_buf(out)
+            self._push = (out, buffer)
+        else:
+            self._push[0].fill(0.0)
+        return self._push[0]
 
     def push(self, out: np.ndarray) -> None:
+        if self._push is not None and out is self._push[0]:
+            batch.set_space_bodies(self.space, PUSH, self._push[1])
+            return
         buffer = batch.Buffer()
-        buffer.set_float_buf(out.tobytes())
+        buffer.set_float_buf(np.ascontiguousarray(out, float))
         batch.set_space_bodies(self.space, PUSH, buffer)
 
     def _write(self, rows: np.ndarray, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:

@@ -107,7 +107,8 @@ class Population:
         steps = np.floor(true + self.slip).astype(np.int64)
         return PopulationObservation(t_s, tick, proximity, floor, steps, self.collect_rx())
 
-    def receive(self, robot_ids: list[int], payload: bytes, source: int, rssi_dbm: list[float], t_s: float) -> None:
+    def receive(self, robot_ids: list[int] | np.ndarray, payload: bytes, source: int,
+                rssi_dbm: list[float] | np.ndarray, t_s: float) -> None:
         """One frame's copies at some of this population's robots (``World.deliver`` and the radio's bulk
         path): kept as they came, made into arrays at the next tick."""
         self._pending.append((robot_ids, payload, source, rssi_dbm, t_s))

@@ -22,7 +22,7 @@ import simpy
 from agents.api import Action, Agent, AgentInfo, RxFrame
 from testbed import drive_compiled
 from testbed.arena import MOVABLE, ROBOT, WALL, Arena
-from testbed.bodies import BodyTable, F
+from testbed.bodies import BodyTable
 from testbed.drive import DriveModel, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
@@ -309,9 +309,8 @@ class World:
         state = bodies.read()
         if drive_compiled.use_for(len(self.robots)):  # the same arithmetic in one compiled loop
             push = bodies.push_buffer()
-            drive_compiled.explicit_step(state, bodies.rows, (bodies.col[F.ANGLE], bodies.col[F.VELOCITY],
-                                                              bodies.col[F.ANGULAR_VELOCITY]),
-                                         self.drives, dt, push, bodies.push_col, self.odometer_m)
+            drive_compiled.explicit_step(state, bodies.rows, bodies.motion_cols, self.drives, dt, push,
+                                         bodies.push_col, self.odometer_m)
             bodies.push(push)
         else:
             v = bodies.velocities()
