@@ -31,7 +31,8 @@ class Watch:
         self._world: Any = None
 
     def __enter__(self) -> Watch:
-        worlds = (*WORLD_LISTENERS.get(), self._watch) if self.record.leds else WORLD_LISTENERS.get()
+        watching = self.record.leds or self.record.fixes
+        worlds = (*WORLD_LISTENERS.get(), self._watch) if watching else WORLD_LISTENERS.get()
         frames = (*FRAME_LISTENERS.get(), self._frame) if self.record.fixes else FRAME_LISTENERS.get()
         self._tokens = (WORLD_LISTENERS.set(worlds), FRAME_LISTENERS.set(frames))
         return self
@@ -42,9 +43,11 @@ class Watch:
         FRAME_LISTENERS.reset(frames)
 
     def _watch(self, world: Any) -> None:
-        """The newest world is the run's (a scenario's earlier ones, seed 000's training chains, are not)."""
-        self._world, self.leds = world, []
-        world.every(1.0 / self.record.trajectory_rate_hz, lambda t_s, w=world: self._sample(w, t_s))
+        """The newest world is the run's (a scenario's earlier ones, seed 000's training chains, are not):
+        what was recorded of an earlier world, LEDs and tracker fixes alike, is dropped."""
+        self._world, self.leds, self.fixes = world, [], []
+        if self.record.leds:
+            world.every(1.0 / self.record.trajectory_rate_hz, lambda t_s, w=world: self._sample(w, t_s))
 
     def _sample(self, world: Any, t_s: float) -> None:
         if world is self._world:

@@ -77,3 +77,25 @@ def test_tracker_outage_and_basestation_off_stop_the_packets():
     assert not any(3.2 < t < 5.0 for t in times)  # no fresh frame during the outage
     assert not any(6.6 < t < 8.5 for t in times)  # basestation off
     assert any(t > 9.0 for t in times) and broadcaster.skipped >= 3
+
+
+def test_recorded_fixes_are_the_newest_worlds_only():
+    """A scenario that builds a world before the run's (seed 000's training chains) leaves no fixes of it:
+    the watch keeps the tracker frames of the newest world, as it keeps its LEDs."""
+    from runs.spec import RecordSpec, RunSpec
+    from runs.watch import Watch
+
+    def tracked_world(robots: int, duration_s: float) -> None:
+        world = World(Arena(area_m=(1.0, 1.0)), seed=3)
+        for k in range(robots):
+            world.add_robot(EPUCK, (0.2 + 0.2 * k, 0.5, 0.0))
+        analytic_tracker(world, AnalyticTrackerParams(), rate_hz=10.0)
+        world.run(duration_s)
+
+    run = RunSpec("0000", 0, "lamp", 0, 1, 1.0, None, RecordSpec(trajectories=False, fixes=True))
+    with Watch(run) as watch:
+        tracked_world(3, 2.0)
+        assert {robot for _, _, robot, _, _ in watch.fixes} == {0, 1, 2}
+        tracked_world(1, 0.5)
+    assert watch.fixes and {robot for _, _, robot, _, _ in watch.fixes} == {0}
+    assert max(t for t, *_ in watch.fixes) <= 0.5
