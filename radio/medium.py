@@ -348,26 +348,30 @@ class Medium:
         return self._air.near(*near)
 
     def _signal_mw(self, rows: np.ndarray, exclude_locked: bool = False,
-                   near: tuple[np.ndarray, float, float] | None = None) -> np.ndarray:
+                   near: tuple[np.ndarray, float, float] | None = None,
+                   on_air: list[Transmission] | None = None) -> np.ndarray:
         """Sum of the signals each row hears, in the order the transmissions started (optionally not
-        counting the one it is locked onto); ``near``: the rows lie within that reach (``_on_air``)."""
+        counting the one it is locked onto); ``near``: the rows lie within that reach (``_on_air``);
+        ``on_air``: ``_on_air(near)`` already found at this instant."""
         total = np.zeros(len(rows))
         locked = self.rows["locked_tx"][rows] if exclude_locked else None
-        for tx in self._on_air(near):
+        for tx in self._on_air(near) if on_air is None else on_air:
             heard = tx.dense_mw[rows]
             total += np.where(locked == tx.tx_id, 0.0, heard) if exclude_locked else heard
         return total
 
     def energy_dbm(self, node_id: int) -> float:
-        """Energy in the channel at a node: noise plus every signal it hears."""
+        """Energy in the channel at a node: noise plus every signal it hears.
+
+        Every transmission on the air is visited (``_on_air`` is not asked): for one node, reading a
+        transmission's power there costs less than the test that would skip it (on the 10,000-robot
+        field, 56 on the air: 20 us a call against 39 us, the same sums)."""
         row = self.row_of[node_id]
         signals = 0
-        near = None
-        if self._tracked and len(self.active) >= AIR_NEAR_MIN:
-            near = (self.positions()[row], 0.0, self._travel_m)
-        for tx in self._on_air(near):
-            if tx.dense_mw[row]:
-                signals += float(tx.dense_mw[row])
+        for tx in self.active.values():
+            heard = tx.dense_mw[row]
+            if heard:
+                signals += float(heard)
         return float(phy.mw_to_db(self.noise_mw + signals))
 
     def channel_clear(self, node_id: int) -> bool:
@@ -407,8 +411,9 @@ class Medium:
     def _signals_start(self, tx: Transmission) -> None:
         """``tx`` reaches its receivers: each one is busy, locks onto it, or loses it at once."""
         r, rows, p = self.rows, tx.rows, tx.power_mw
-        self._close_segments(rows, tx.near)
-        interference = self._signal_mw(rows, near=tx.near)
+        on_air = self._on_air(tx.near)  # the same transmissions for both sums: nothing starts or ends between
+        self._close_segments(rows, tx.near, on_air)
+        interference = self._signal_mw(rows, on_air=on_air)
         floor = INTERFERENCE_FLOOR_FACTOR * self.noise_mw
         sinr_db = 10 * np.log10(p / (self.noise_mw + interference))
         transmitting = r["transmitting"][rows]
@@ -444,8 +449,10 @@ class Medium:
         r["psdu"][new], r["log_success"][new] = tx.frame.psdu, 0.0
         r["interfered"][new], r["min_sinr"][new] = interference[lock] > floor, math.inf
 
-    def _close_segments(self, rows: np.ndarray, near: tuple[np.ndarray, float, float] | None) -> None:
-        """Account for each locked row's bits since the last change of its interference."""
+    def _close_segments(self, rows: np.ndarray, near: tuple[np.ndarray, float, float] | None,
+                        on_air: list[Transmission] | None = None) -> None:
+        """Account for each locked row's bits since the last change of its interference (``near`` and
+        ``on_air`` as for ``_signal_mw``)."""
         r, now = self.rows, self.env.now
         rows = rows[r["locked_tx"][rows] >= 0]
         if not len(rows):
@@ -454,7 +461,7 @@ class Medium:
         due = now > start
         if due.any():
             seg = rows[due]
-            interference = self._signal_mw(seg, exclude_locked=True, near=near)
+            interference = self._signal_mw(seg, exclude_locked=True, near=near, on_air=on_air)
             r["interfered"][seg] |= interference > INTERFERENCE_FLOOR_FACTOR * self.noise_mw
             sinr = r["power_mw"][seg] / (self.noise_mw + interference)
             r["min_sinr"][seg] = np.minimum(r["min_sinr"][seg], sinr)

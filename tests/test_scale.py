@@ -218,7 +218,8 @@ class Recording(RandomWalkPopulation):
 @pytest.mark.parametrize("wrapped", [False, True])
 def test_frames_in_bulk_are_the_frames_one_by_one(wrapped):
     """A population's frames from the radio's bulk path equal those handed over one call per copy, in
-    order; and a scenario that wraps ``on_receive`` still sees every copy (the bulk path stands aside)."""
+    order, before and after robots die; and a scenario that wraps ``on_receive`` still sees every copy
+    (the bulk path stands aside)."""
     from radio.network import RadioNetwork
 
     seen, wrapper_calls = [], []
@@ -235,6 +236,7 @@ def test_frames_in_bulk_are_the_frames_one_by_one(wrapped):
         world.add_population("epuck", robots[:10], agent, {"beacon_period_s": 0.2})
         for robot in robots[10:]:  # two robots on their own agents hear the same broadcasts
             world.add_agent(robot, RandomWalkAgent(), {"beacon_period_s": 0.2})
+        world.at(1.5, lambda _t, dying=(robots[2], robots[11]): [r.stop() for r in dying])  # then hear nothing
         world.run(3.0)
         seen.append((agent.seen, agent.heard_total.tolist(), [r.pose for r in robots]))
     assert seen[0] == seen[1]
