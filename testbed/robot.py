@@ -14,6 +14,7 @@ from testbed.drive import DifferentialDrive, DriveModel, DriveTable
 from testbed.pan_tilt import PanTiltUnit
 from testbed.platforms import Platform
 from testbed.rng import Streams
+from testbed.segment_query_compiled import RayScene
 from testbed.sensors import FloorSensors, ProximitySensors, WheelEncoders
 
 
@@ -50,6 +51,10 @@ class Robot:
         self.alive = True
         self.on_stop: Callable[[Robot], None] | None = None
         """Called once when the robot dies (the world keeps an array of who is alive for bulk delivery)."""
+        self.on_carried: Callable[[Robot], None] | None = None
+        """Called when the robot is put down by hand (``carry_to``): its body moved outside a physics step."""
+        self.ray_scene: RayScene | None = None
+        """The world's compiled IR queries (``testbed.segment_query_compiled``); None: pymunk's, ray by ray."""
         self.leds: tuple[int, ...] | None = None
         self.pan_tilt: PanTiltUnit | None = None
         """A pan-tilt camera mount, on robots that carry one (``testbed.pan_tilt``)."""
@@ -66,7 +71,10 @@ class Robot:
 
     def observe(self, t_s: float, tick: int, rx: tuple[RxFrame, ...] = ()) -> Observation:
         x, y, heading = self.pose
-        distances = self.proximity.distances_m(self.space, self.body, self.query_filter)
+        if self.ray_scene is None:
+            distances = self.proximity.distances_m(self.space, self.body, self.query_filter)
+        else:
+            distances = self.ray_scene.distances_m(self)
         return Observation(
             t_s=t_s, tick=tick,
             proximity=tuple(float(v) for v in self.proximity.readings(distances)),
@@ -90,6 +98,8 @@ class Robot:
         if self.drive.control is not None:
             self.drive.control.position = pose[:2]
         self.space.reindex_shapes_for_body(self.body)
+        if self.on_carried is not None:
+            self.on_carried(self)
 
     def stop(self) -> None:
         """A dead robot: wheels stop for good, the body stays as an obstacle."""

@@ -36,6 +36,8 @@ class ProximitySensors:
         self.range_m = platform.proximity_table[-1][0]
         self.offsets = platform.proximity_positions_m
         self.angles = platform.spec.proximity_angles_rad
+        self.offsets_array = np.array(self.offsets, float).reshape(-1, 2)
+        self.angles_array = np.array(self.angles, float).reshape(-1)
 
     def distances_m(self, space: pymunk.Space, body: pymunk.Body, query: pymunk.ShapeFilter,
                     bounding_box_first: bool = True) -> np.ndarray:

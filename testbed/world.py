@@ -27,6 +27,7 @@ from testbed.drive import DriveModel, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.robot import Robot
+from testbed.segment_query_compiled import RayScene
 
 BATCH_MIN_ROBOTS = 32
 """From this many robots the physics step reads and writes body state in batches (bench/scale.py: below it,
@@ -74,6 +75,8 @@ class World:
         self.control_wall_s = 0.0
         """Wall time in per-robot control ticks (sensing, agent, actuation, radio sends): for benchmarks."""
         self.movables = arena.build(self.space)
+        self.ray_scene = RayScene(self)
+        """Per-robot IR sweeps through compiled Chipmunk queries where the space allows (the robots' own)."""
         self.robots: list[Robot] = []
         self.drives = DriveTable()
         self.bodies = BodyTable(self.space)
@@ -127,6 +130,8 @@ class World:
         self._population_of.append(None)
         self._delivery = None
         robot.on_stop = self._robot_stopped
+        robot.on_carried = lambda _robot: self.ray_scene.moved()
+        robot.ray_scene = self.ray_scene
         if self.radio is not None:
             self._join_radio(robot)
         return robot

@@ -109,3 +109,56 @@ def test_one_point_reflectance_is_the_arrays_reflectance():
     assert 0 < expected.sum() < expected.size  # both the line and the table
     assert [arena.reflectance_at(x, y) for x, y in zip(xs.ravel().tolist(), ys.ravel().tolist(), strict=True)] \
         == expected.ravel().tolist()
+
+
+def crowd(arena, seed, n=60):
+    world = World(arena, seed=seed)
+    rng = np.random.default_rng(seed)
+    robots = [world.add_robot(EPUCK, (float(x), float(y), float(h)))
+              for x, y, h in zip(rng.uniform(-0.05, 1.25, n), rng.uniform(-0.05, 1.25, n),
+                                 rng.uniform(-math.pi, math.pi, n), strict=True)]
+    for i, robot in enumerate(robots):
+        robot.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
+    return world, robots
+
+
+def pymunk_sweep(robot):
+    return robot.proximity.distances_m(robot.space, robot.body, robot.query_filter, bounding_box_first=False)
+
+
+def test_compiled_ir_queries_are_pymunks_floats_bit_for_bit():
+    """Crowded robots (overlapping at first, so rays start inside discs), thick and thin walls, the table's
+    edge: every sweep through the compiled Chipmunk queries equals pymunk's, to the bit."""
+    hits = sweeps = 0
+    for seed, thickness in itertools.product(range(6), (0.01, 0.0)):
+        arena = Arena(area_m=(1.2, 1.2), walls=(((0.3, 0.0), (0.3, 0.25)), ((0.6, 0.6), (0.9, 0.8))),
+                      wall_thickness_m=thickness)
+        world, robots = crowd(arena, seed)
+        for until in (0.0, 0.05, 0.4):
+            world.run(until)
+            for robot in robots:
+                compiled, reference = world.ray_scene.distances_m(robot), pymunk_sweep(robot)
+                assert compiled.tobytes() == reference.tobytes()
+                sweeps += 1
+                hits += int(np.isfinite(reference).sum())
+        assert world.ray_scene._is_modelled()
+    assert sweeps == 12 * 3 * 60 and hits > sweeps  # most sweeps see something
+
+
+def test_shapes_the_compiled_queries_do_not_model_go_to_pymunk_and_carried_robots_are_seen_where_they_land():
+    from testbed.arena import MovableObject
+    box = MovableObject("box", ((-0.05, -0.05), (0.05, -0.05), (0.05, 0.05), (-0.05, 0.05)), (0.6, 0.6))
+    for arena in (Arena(area_m=(1.2, 1.2), obstacles=(((0.45, 0.45), (0.5, 0.45), (0.5, 0.5)),)),
+                  Arena(area_m=(1.2, 1.2), movables=(box,))):
+        world, robots = crowd(arena, 1, n=20)
+        world.run(0.1)
+        assert not world.ray_scene._is_modelled()
+        assert all(world.ray_scene.distances_m(r).tobytes() == pymunk_sweep(r).tobytes() for r in robots)
+    world, robots = crowd(Arena(area_m=(1.2, 1.2)), 2, n=20)
+    world.run(0.1)
+    world.ray_scene.distances_m(robots[0])  # centres read at this step
+    robots[1].carry_to((robots[0].pose[0] + 0.09, robots[0].pose[1], 0.0))  # within robot 0's reach
+    robots[0].carry_to((robots[0].pose[0], robots[0].pose[1], 0.0))  # facing it
+    assert world.ray_scene._is_modelled()
+    sweep = world.ray_scene.distances_m(robots[0])
+    assert sweep.tobytes() == pymunk_sweep(robots[0]).tobytes() and np.isfinite(sweep).any()

@@ -1,0 +1,219 @@
+"""pymunk's ``Space.segment_query_first`` for one robot's IR rays, compiled, in Chipmunk's own arithmetic.
+
+A robot with an agent of its own senses alone, at its own phase, so its IR
+sweep (``ProximitySensors.distances_m``) asks pymunk for each of its rays:
+on the lamp about 55 us a sweep, a third of a control tick, nearly all of it
+Python around the queries. Where a space holds only what this module models
+(the robots' discs and static segments: the table's edge and interior
+walls), one compiled call tests every ray against every shape with
+Chipmunk's formulas, operation for operation: ``cpShapeSegmentQuery`` (the
+point query at the ray's start, then ``CircleSegmentQuery`` or
+``cpSegmentShapeSegmentQuery``) and ``cpSpaceSegmentQueryFirst`` (the nearest
+hit with alpha below 1). So the distances are pymunk's floats (tested on
+crowded random worlds, and the seed experiments' files are byte-identical).
+Chipmunk's bounding-box tree only skips shapes a ray cannot reach; this loop
+visits them all, so its work grows with the shapes: up to ``MAX_SHAPES``.
+
+Anything else in the space (movable objects, obstacles, a shape a scenario
+added) sends the sweep back to pymunk. One shortcut of mechanism, not of
+model: a disc's centre is its body's position, which is Chipmunk's cached
+centre after every step and every ``reindex_shapes_for_body`` (a body moved
+by hand without reindexing would be seen where it is, not where Chipmunk
+last cached it). Compiled on first use and cached, as the other kernels are.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pymunk
+
+enabled = True
+"""Whether per-robot IR sweeps use the compiled queries where they apply; benchmarks turn it off."""
+MAX_SHAPES = 256
+"""Up to this many shapes in the space the loop over all of them is used."""
+
+_compiled = False
+
+
+def _circle_alpha(cx: float, cy: float, r: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """``CircleSegmentQuery`` with a ray of radius 0: the fraction where a -> b enters the disc, inf if not."""
+    dax, day = ax - cx, ay - cy
+    dbx, dby = bx - cx, by - cy
+    rsum = r + 0.0
+    aa = dax * dax + day * day
+    ab = dax * dbx + day * dby
+    qa = aa - 2.0 * ab + (dbx * dbx + dby * dby)
+    qb = ab - aa
+    det = qb * qb - qa * (aa - rsum * rsum)
+    if det >= 0.0:
+        t = (-qb - math.sqrt(det)) / qa
+        if t >= 0.0 and t <= 1.0:
+            return t
+    return math.inf
+
+
+def _disc_hit(cx: float, cy: float, r: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """``cpShapeSegmentQuery`` on a circle: a ray that starts inside or on it hits at 0."""
+    dx, dy = ax - cx, ay - cy
+    if math.sqrt(dx * dx + dy * dy) - r <= 0.0:
+        return 0.0
+    return _circle_alpha(cx, cy, r, ax, ay, bx, by)
+
+
+def _segment_hit(pax: float, pay: float, pbx: float, pby: float, nx: float, ny: float, sr: float,
+                 ax: float, ay: float, bx: float, by: float) -> float:
+    """``cpShapeSegmentQuery`` on a segment shape (ends pa, pb, normal n, radius sr)."""
+    ddx, ddy = pax - pbx, pay - pby  # cpClosetPointOnSegment(a, pa, pb)
+    t = (ddx * (ax - pbx) + ddy * (ay - pby)) / (ddx * ddx + ddy * ddy)
+    t = t if t < 1.0 else 1.0  # cpfclamp01: cpfmax(0, cpfmin(t, 1))
+    t = 0.0 if t < 0.0 else t
+    ex, ey = ax - (pbx + ddx * t), ay - (pby + ddy * t)
+    if math.sqrt(ex * ex + ey * ey) - sr <= 0.0:
+        return 0.0
+    d = (pax - ax) * nx + (pay - ay) * ny
+    r = sr + 0.0
+    fnx, fny = (-nx, -ny) if d > 0.0 else (nx, ny)
+    offx, offy = fnx * r - ax, fny * r - ay
+    sax, say = pax + offx, pay + offy
+    sbx, sby = pbx + offx, pby + offy
+    dx, dy = bx - ax, by - ay
+    if (dx * say - dy * sax) * (dx * sby - dy * sbx) <= 0.0:
+        d_offset = d + (-r if d > 0.0 else r)
+        near = -d_offset
+        far = (dx * nx + dy * ny) - d_offset
+        if near * far < 0.0:
+            return near / (near - far)
+        return math.inf
+    if r != 0.0:
+        first, second = _circle_alpha(pax, pay, sr, ax, ay, bx, by), _circle_alpha(pbx, pby, sr, ax, ay, bx, by)
+        return first if first < second else second
+    return math.inf
+
+
+def _sweep(x: float, y: float, heading: float, offsets: np.ndarray, angles: np.ndarray, range_m: float,
+           own: int, centres: np.ndarray, radii: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distance along each ray to the nearest shape (inf: none), as ``ProximitySensors.distances_m``."""
+    k = angles.shape[0]
+    out = np.full(k, np.inf)
+    c, s = math.cos(heading), math.sin(heading)
+    for q in range(k):
+        ox, oy = offsets[q, 0], offsets[q, 1]
+        ax = x + c * ox - s * oy
+        ay = y + s * ox + c * oy
+        bx = ax + range_m * math.cos(heading + angles[q])
+        by = ay + range_m * math.sin(heading + angles[q])
+        best = 1.0
+        for w in range(segments.shape[0]):
+            alpha = _segment_hit(segments[w, 0], segments[w, 1], segments[w, 2], segments[w, 3], segments[w, 4],
+                                 segments[w, 5], segments[w, 6], ax, ay, bx, by)
+            if alpha < best:
+                best = alpha
+                out[q] = alpha * range_m
+        for j in range(centres.shape[0]):
+            if j != own:
+                alpha = _disc_hit(centres[j, 0], centres[j, 1], radii[j], ax, ay, bx, by)
+                if alpha < best:
+                    best = alpha
+                    out[q] = alpha * range_m
+    return out
+
+
+def _compile() -> None:
+    """Replace the functions by their numba versions (each calls the others by their global names)."""
+    global _circle_alpha, _disc_hit, _segment_hit, _sweep, _compiled
+    from numba import njit
+
+    _circle_alpha = njit(cache=True)(_circle_alpha)
+    _disc_hit = njit(cache=True)(_disc_hit)
+    _segment_hit = njit(cache=True)(_segment_hit)
+    _sweep = njit(cache=True)(_sweep)
+    _compiled = True
+
+
+def warm() -> None:
+    """Compile the sweep, or load it from the cache, now rather than at the first tick."""
+    if not _compiled:
+        _compile()
+    _sweep(0.0, 0.0, 0.0, np.zeros((1, 2)), np.zeros(1), 0.1, 0, np.ones((1, 2)), np.full(1, 0.1),
+           np.array([[0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.01]]))
+
+
+class RayScene:
+    """A world's space as the compiled sweep sees it: the static segments, and each robot's disc, its
+    centre read once per physics step (and again after a robot is carried: ``moved``). Rebuilt when the
+    number of shapes or robots changes."""
+
+    def __init__(self, world: Any) -> None:
+        self.world = world
+        self._shapes_key: tuple[int, int] | None = None
+        self._modelled = False
+        self._segments = np.zeros((0, 7))
+        self._radii = np.zeros(0)
+        self._centres: tuple[int, np.ndarray] = (-1, np.zeros((0, 2)))
+
+    def distances_m(self, robot: Any) -> np.ndarray:
+        """``robot``'s IR sweep: compiled where the space is modelled, else pymunk's queries."""
+        proximity = robot.proximity
+        if enabled and len(proximity.angles) and self._is_modelled():
+            if not _compiled:
+                _compile()
+            body = robot.body
+            position = body.position
+            return _sweep(position.x, position.y, body.angle, proximity.offsets_array, proximity.angles_array,
+                          proximity.range_m, robot.id, self._circle_centres(), self._radii, self._segments)
+        return proximity.distances_m(robot.space, robot.body, robot.query_filter)
+
+    def moved(self) -> None:
+        """A body moved outside a physics step: read the centres again."""
+        self._centres = (-1, self._centres[1])
+
+    def _is_modelled(self) -> bool:
+        world = self.world
+        key = (len(world.space.shapes), len(world.robots))
+        if key != self._shapes_key:
+            self._shapes_key = key
+            self._modelled = self._scan()
+        return self._modelled
+
+    def _scan(self) -> bool:
+        """Whether every shape is a robot's centred disc or a segment of the static body, with the filters
+        the sweep assumes (each robot its own group, everything else in none, every category)."""
+        world = self.world
+        space = world.space
+        if len(space.shapes) > MAX_SHAPES:
+            return False
+        robots = {robot.shape: robot for robot in world.robots}
+        segments = []
+        everything = pymunk.ShapeFilter.ALL_CATEGORIES()
+        for shape in space.shapes:
+            f = shape.filter
+            if f.categories != everything or f.mask != everything:
+                return False
+            robot = robots.get(shape)
+            if robot is not None:
+                if (not isinstance(shape, pymunk.Circle) or tuple(shape.offset) != (0.0, 0.0)
+                        or tuple(robot.body.center_of_gravity) != (0.0, 0.0) or f.group != robot.id + 1):
+                    return False
+            elif isinstance(shape, pymunk.Segment) and shape.body is space.static_body and f.group == 0:
+                segments.append((*shape.a, *shape.b, *shape.normal, shape.radius))
+            else:
+                return False
+        static = space.static_body
+        if tuple(static.position) != (0.0, 0.0) or static.angle != 0.0:
+            return False
+        self._segments = np.array(segments, float).reshape(-1, 7)
+        self._radii = np.array([robot.shape.radius for robot in world.robots], float)
+        self._centres = (-1, np.zeros((0, 2)))
+        return len(robots) == len(world.robots)
+
+    def _circle_centres(self) -> np.ndarray:
+        world = self.world
+        stamp, centres = self._centres
+        if stamp != world.physics_steps or len(centres) != len(world.robots):
+            world.bodies.read()  # every body's state in one call: cheaper than a position call per robot
+            centres = np.ascontiguousarray(world.bodies.positions())
+            self._centres = (world.physics_steps, centres)
+        return centres
