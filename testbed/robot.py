@@ -77,7 +77,7 @@ class Robot:
             distances = self.ray_scene.distances_m(self)
         return Observation(
             t_s=t_s, tick=tick,
-            proximity=tuple(float(v) for v in self.proximity.readings(distances)),
+            proximity=tuple(self.proximity.readings(distances).tolist()),
             floor=tuple(self.floor.readings(self.arena, x, y, heading)),
             wheel_steps=self.encoders.counts(self.drive.wheel_angle_rad),
             rx=rx,
