@@ -497,24 +497,20 @@ class Medium:
         sinr_array = 10 * np.log10(sinr)
         fates = np.where(r["interfered"][mine], "collision", "noise")
         r["locked_tx"][mine] = -1
-        if not self.ordered and self.on_frames is not None:
-            if ok.any():
-                self.on_frames(tx.frame, mine[ok], rssi_array[ok], sinr_array[ok])
-            for name in ("collision", "noise"):
-                which = mine[~ok & (fates == name)]
-                if len(which):
-                    self.on_fates(tx.frame, which, name)
-            return
-        rssi, sinr_db = rssi_array.tolist(), sinr_array.tolist()
         if self.ordered:
+            rssi, sinr_db = rssi_array.tolist(), sinr_array.tolist()
             for k, row in enumerate(mine.tolist()):
                 if ok[k]:
                     self.on_frame(self._order[row], tx.frame, rssi[k], sinr_db[k])
                 else:
                     self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
             return
-        for k in np.flatnonzero(ok).tolist():
-            self.on_frame(self._order[int(mine[k])], tx.frame, rssi[k], sinr_db[k])
+        if self.on_frames is not None:
+            if ok.any():
+                self.on_frames(tx.frame, mine[ok], rssi_array[ok], sinr_array[ok])
+        else:
+            for k in np.flatnonzero(ok).tolist():
+                self.on_frame(self._order[int(mine[k])], tx.frame, int(rssi_array[k]), float(sinr_array[k]))
         for name in ("collision", "noise"):
             which = mine[~ok & (fates == name)]
             if len(which):
