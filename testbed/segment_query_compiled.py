@@ -143,12 +143,12 @@ def warm() -> None:
 
 class RayScene:
     """A world's space as the compiled sweep sees it: the static segments, and each robot's disc, its
-    centre read once per physics step (and again after a robot is carried: ``moved``). Rebuilt when the
-    number of shapes or robots changes."""
+    centre read once per physics step (and again after a robot is carried: ``moved``). Rebuilt when a
+    shape is added to or removed from the space, or a robot to the world."""
 
     def __init__(self, world: Any) -> None:
         self.world = world
-        self._shapes_key: tuple[int, int] | None = None
+        self._shapes_key: tuple[tuple[pymunk.Shape, ...], int] | None = None
         self._modelled = False
         self._segments = np.zeros((0, 7))
         self._radii = np.zeros(0)
@@ -172,7 +172,9 @@ class RayScene:
 
     def _is_modelled(self) -> bool:
         world = self.world
-        key = (len(world.space.shapes), len(world.robots))
+        if len(world.space.shapes) > MAX_SHAPES:
+            return False
+        key = (tuple(world.space.shapes), len(world.robots))  # compared by identity: under a us for the lamp
         if key != self._shapes_key:
             self._shapes_key = key
             self._modelled = self._scan()
@@ -183,10 +185,8 @@ class RayScene:
         the sweep assumes (each robot its own group, everything else in none, every category)."""
         world = self.world
         space = world.space
-        if len(space.shapes) > MAX_SHAPES:
-            return False
         robots = {robot.shape: robot for robot in world.robots}
-        segments = []
+        segments, discs = [], 0
         everything = pymunk.ShapeFilter.ALL_CATEGORIES()
         for shape in space.shapes:
             f = shape.filter
@@ -197,6 +197,7 @@ class RayScene:
                 if (not isinstance(shape, pymunk.Circle) or tuple(shape.offset) != (0.0, 0.0)
                         or tuple(robot.body.center_of_gravity) != (0.0, 0.0) or f.group != robot.id + 1):
                     return False
+                discs += 1
             elif isinstance(shape, pymunk.Segment) and shape.body is space.static_body and f.group == 0:
                 segments.append((*shape.a, *shape.b, *shape.normal, shape.radius))
             else:
@@ -207,7 +208,7 @@ class RayScene:
         self._segments = np.array(segments, float).reshape(-1, 7)
         self._radii = np.array([robot.shape.radius for robot in world.robots], float)
         self._centres = (-1, np.zeros((0, 2)))
-        return len(robots) == len(world.robots)
+        return discs == len(world.robots)  # every robot's disc is in the space (the sweep tests them all)
 
     def _circle_centres(self) -> np.ndarray:
         world = self.world

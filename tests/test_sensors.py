@@ -4,6 +4,7 @@ import itertools
 import math
 
 import numpy as np
+import pymunk
 
 from agents.api import Action
 from testbed.arena import Arena
@@ -154,6 +155,13 @@ def test_shapes_the_compiled_queries_do_not_model_go_to_pymunk_and_carried_robot
         world.run(0.1)
         assert not world.ray_scene._is_modelled()
         assert all(world.ray_scene.distances_m(r).tobytes() == pymunk_sweep(r).tobytes() for r in robots)
+    world, robots = crowd(Arena(area_m=(1.2, 1.2)), 3, n=20)
+    world.run(0.1)
+    assert world.ray_scene._is_modelled()
+    world.space.remove(robots[5].shape)  # a robot's disc out of the space: the sweep would still test it
+    world.space.add(pymunk.Segment(world.space.static_body, (0.2, 0.2), (0.4, 0.2), 0.0))  # the same count
+    assert not world.ray_scene._is_modelled()
+    assert all(world.ray_scene.distances_m(r).tobytes() == pymunk_sweep(r).tobytes() for r in robots)
     world, robots = crowd(Arena(area_m=(1.2, 1.2)), 2, n=20)
     world.run(0.1)
     world.ray_scene.distances_m(robots[0])  # centres read at this step
