@@ -8,8 +8,9 @@ subprocess, so its peak resident memory is its own (``ru_maxrss``); setup
 
 Per N, side by side:
 - ``population``: every robot ticked by one numpy call (the vectorized path),
-  radio off, then radio on; ``per_robot``: one agent call and pymunk ray
-  casts per robot (the reference path), radio off.
+  radio off, then radio on; ``per_robot``: one agent call and pymunk's ray
+  queries per robot (the reference path; run in Chipmunk's own arithmetic,
+  compiled, up to 256 shapes: ``testbed.segment_query_compiled``), radio off.
 - Time by layer: physics (drive, pymunk step, odometer), sensors (ray casts,
   floor, encoders, inbox collection), agents (the controller), and the rest
   (radio MAC, medium and network, plus the SimPy kernel) as total minus those.
@@ -40,7 +41,9 @@ which a beacon's expected receivers above the -110 dBm cutoff (path loss and
 4 dB shadowing of the generic profile, integrated over the disc the cutoff
 range bounds, 18.9 m) number 50: neighbourhoods bounded by the channel, so
 the radio's work grows with N. Its runs report the receivers per beacon
-they saw, and undo the cell grid and the near-transmission signal sums.
+they saw, and undo the cell grid and the near-transmission signal sums. Its
+rate in the last line is from the start (the first second draws every
+sender's link shadowing); one more run gives the steady state.
 
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
                              [--field N] [--field-duration S] [--table N]
@@ -111,8 +114,9 @@ UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near"
 
 
 def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = (),
-        field: bool = False) -> dict:
-    """One configuration, in this process: rates, layers, peak memory."""
+        field: bool = False, warm_s: float = 0.0) -> dict:
+    """One configuration, in this process: rates, layers, peak memory (``warm_s``: simulated first, untimed,
+    so that the rates are the steady state's: on the field the first second draws every sender's links)."""
     start = time.perf_counter()
     raycast_compiled.enabled = "compiled" not in undo
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
@@ -123,14 +127,19 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
                                        medium_kind="reference" if "array_medium" in undo else "array",
                                        field=field, grid="cell_grid" not in undo, air_near="air_near" not in undo)
     setup = time.perf_counter() - start
+    if warm_s:
+        world.run(warm_s)
+    before = {"physics": world.physics_wall_s, "sensors+agents": world.control_wall_s,
+              **(population.timing_s if population is not None else {})}
     start = time.perf_counter()
-    world.run(duration_s)
+    world.run(warm_s + duration_s)
     wall = time.perf_counter() - start
     layers = {"physics": world.physics_wall_s}
     if population is not None:
         layers.update(population.timing_s)
     else:
         layers["sensors+agents"] = world.control_wall_s  # per-robot ticks: sensing and agent together
+    layers = {k: v - before[k] for k, v in layers.items()}
     layers["radio+kernel"] = wall - sum(layers.values())
     return {"n": n, "interface": interface, "radio": radio, "duration_s": duration_s, "setup_s": setup,
             "wall_s": wall, "rtf": duration_s / wall, "robot_s_per_s": n * duration_s / wall,
@@ -142,9 +151,9 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
 
 
 def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str, ...] = (),
-                   field: bool = False) -> dict:
+                   field: bool = False, warm_s: float = 0.0) -> dict:
     cmd = [sys.executable, os.path.abspath(__file__), "--one", str(n), interface, str(int(radio)), str(duration_s),
-           ",".join(undo), str(int(field))]
+           ",".join(undo), str(int(field)), str(warm_s)]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -188,9 +197,9 @@ def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
 
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "--one":
-        n, interface, radio, duration, undo, field = sys.argv[2:8]
+        n, interface, radio, duration, undo, field, *warm = sys.argv[2:9]
         print(json.dumps(one(int(n), interface, radio == "1", float(duration), tuple(filter(None, undo.split(","))),
-                             field == "1")))
+                             field == "1", float(warm[0]) if warm else 0.0)))
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000])
@@ -264,6 +273,8 @@ def main() -> None:
     print(f"field: {args.field} robots, {FIELD_DENSITY_PER_M2} per m^2, {FIELD_TX_POWER_DBM:g} dBm: rtf "
           f"{field['rtf']:.3f}, {field['receivers_per_frame']:.1f} receivers above the cutoff per beacon, peak "
           f"{field['peak_mem_mb']:.0f} MB, setup {field['setup_s']:.1f} s; wall s per simulated s: {layers}")
+    steady = subprocess_one(args.field, "population", True, 1.0, field=True, warm_s=1.2)
+    print(f"  field, steady state (1 s after 1.2 s, once every sender has drawn its links): rtf {steady['rtf']:.3f}")
     short = min(1.0, args.field_duration)
     base = subprocess_one(args.field, "population", True, short, field=True)
     for undo in ("cell_grid", "air_near"):
