@@ -41,9 +41,10 @@ which a beacon's expected receivers above the -110 dBm cutoff (path loss and
 4 dB shadowing of the generic profile, integrated over the disc the cutoff
 range bounds, 18.9 m) number 50: neighbourhoods bounded by the channel, so
 the radio's work grows with N. Its runs report the receivers per beacon
-they saw, and undo the cell grid and the near-transmission signal sums. Its
-rate in the last line is from the start (the first second draws every
-sender's link shadowing); one more run gives the steady state.
+they saw. Its rate in the last line is from the start, where the first
+second draws every sender's link shadowing; one more run gives the steady
+state (1 s after 1.2 s), and two more undo the cell grid and the
+near-transmission signal sums in that steady state.
 
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
                              [--field N] [--field-duration S] [--table N]
@@ -273,14 +274,14 @@ def main() -> None:
     print(f"field: {args.field} robots, {FIELD_DENSITY_PER_M2} per m^2, {FIELD_TX_POWER_DBM:g} dBm: rtf "
           f"{field['rtf']:.3f}, {field['receivers_per_frame']:.1f} receivers above the cutoff per beacon, peak "
           f"{field['peak_mem_mb']:.0f} MB, setup {field['setup_s']:.1f} s; wall s per simulated s: {layers}")
+    # The steady state, once every sender has drawn its links: the undo runs compare it, because the first
+    # second's link draws differ between the grid (links kept within range plus a margin) and the scan.
     steady = subprocess_one(args.field, "population", True, 1.0, field=True, warm_s=1.2)
     print(f"  field, steady state (1 s after 1.2 s, once every sender has drawn its links): rtf {steady['rtf']:.3f}")
-    short = min(1.0, args.field_duration)
-    base = subprocess_one(args.field, "population", True, short, field=True)
     for undo in ("cell_grid", "air_near"):
-        off = subprocess_one(args.field, "population", True, short, (undo,), field=True)
-        print(f"  field radio run ({short:g} s): rtf {base['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
-              f"ratio {base['rtf'] / off['rtf']:.2f}")
+        off = subprocess_one(args.field, "population", True, 1.0, (undo,), field=True, warm_s=1.2)
+        print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
+              f"ratio {steady['rtf'] / off['rtf']:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)
     print(f"saturated table: {args.table} robots, radio on, 2 s: rtf {table['rtf']:.3f}, "
           f"{table['receivers_per_frame']:.0f} receivers per beacon")
