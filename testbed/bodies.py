@@ -89,7 +89,7 @@ class BodyTable:
         out = self.push_buffer()
         f, t = self.push_col
         out[self.rows, f], out[self.rows, f + 1], out[self.rows, t] = fx, fy, torque
-        self.push(out)
+        self.push()
 
     def push_buffer(self) -> np.ndarray:
         """Zeros, one row per body in the space: ``push`` applies its force and torque columns.
@@ -106,13 +106,9 @@ class BodyTable:
             self._push[0].fill(0.0)
         return self._push[0]
 
-    def push(self, out: np.ndarray) -> None:
-        if self._push is not None and out is self._push[0]:
-            batch.set_space_bodies(self.space, PUSH, self._push[1])
-            return
-        buffer = batch.Buffer()
-        buffer.set_float_buf(np.ascontiguousarray(out, float))
-        batch.set_space_bodies(self.space, PUSH, buffer)
+    def push(self) -> None:
+        """Apply the force and torque columns of the array ``push_buffer`` returned last."""
+        batch.set_space_bodies(self.space, PUSH, self._push[1])
 
     def _write(self, rows: np.ndarray, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
         v, w = self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY]

@@ -316,7 +316,7 @@ class World:
             push = bodies.push_buffer()
             drive_compiled.explicit_step(state, bodies.rows, bodies.motion_cols, self.drives, dt, push,
                                          bodies.push_col, self.odometer_m)
-            bodies.push(push)
+            bodies.push()
         else:
             v = bodies.velocities()
             bodies.push_bodies(*self.drives.traction_forces(bodies.angles(), v, bodies.angular_velocities(), dt))
