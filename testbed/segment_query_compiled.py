@@ -11,6 +11,9 @@ point query at the ray's start, then ``CircleSegmentQuery`` or
 ``cpSegmentShapeSegmentQuery``) and ``cpSpaceSegmentQueryFirst`` (the nearest
 hit with alpha below 1). So the distances are pymunk's floats (tested on
 crowded random worlds, and the seed experiments' files are byte-identical).
+``raycast_compiled._disc_alpha`` solves the same ray-disc problem for
+populations, but in ``raycast``'s arithmetic (another order of terms, so
+other last bits); it is not reused here for that reason.
 Chipmunk's bounding-box tree only skips shapes a ray cannot reach; this loop
 visits them all, so its work grows with the shapes: up to ``MAX_SHAPES``.
 
