@@ -38,6 +38,7 @@ class BodyTable:
         self.bodies: list[pymunk.Body] = []
         self.controls: list[pymunk.Body] = []
         self._ids = b""
+        self._read_at: int | None = None
         self._buffer = batch.Buffer()
         self.rows = np.zeros(0, int)
         self.control_rows = np.zeros(0, int)
@@ -50,6 +51,7 @@ class BodyTable:
         if control is not None:
             self.controls.append(control)
         self._ids = b""  # look the rows up again
+        self._read_at = None
 
     def read(self) -> np.ndarray:
         """(bodies in the space, stride) floats; robot i's row is ``rows[i]``."""
@@ -63,6 +65,18 @@ class BodyTable:
             self._ids = ids
         self.state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
         return self.state
+
+    def current(self, step: int) -> np.ndarray:
+        """The state after physics step ``step``: read once per step, shared by the drive, the odometer
+        and the IR sweeps (each used to read on its own)."""
+        if self._read_at != step:
+            self.read()
+            self._read_at = step
+        return self.state
+
+    def moved(self) -> None:
+        """A body moved outside a physics step (a robot carried by hand): read again when next asked."""
+        self._read_at = None
 
     def angles(self) -> np.ndarray:
         return self.state[self.rows, self.col[F.ANGLE]]

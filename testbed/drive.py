@@ -117,7 +117,8 @@ class DriveTable:
 
     def turn(self, dt_s: float) -> None:
         """Turn the wheels through one step (encoders count this, slipping or not)."""
-        self.wheel_angle_rad[:] += np.where(self.enabled[:, None], self.wheels_rad_s, 0.0) * dt_s
+        rows, n = self._rows, self.count  # the arrays themselves: the views' properties cost as much as the sum
+        rows["wheel_angle_rad"][:n] += np.where(rows["enabled"][:n, None], rows["wheels_rad_s"][:n], 0.0) * dt_s
 
 
 class DifferentialDrive:

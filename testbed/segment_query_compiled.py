@@ -96,11 +96,14 @@ def _segment_hit(pax: float, pay: float, pbx: float, pby: float, nx: float, ny: 
     return math.inf
 
 
-def _sweep(x: float, y: float, heading: float, offsets: np.ndarray, angles: np.ndarray, range_m: float,
-           own: int, centres: np.ndarray, radii: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Distance along each ray to the nearest shape (inf: none), as ``ProximitySensors.distances_m``."""
+def _sweep(own: int, centres: np.ndarray, headings: np.ndarray, offsets: np.ndarray, angles: np.ndarray,
+           range_m: float, radii: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distance along each of robot ``own``'s rays to the nearest shape (inf: none), as
+    ``ProximitySensors.distances_m``; the robot's position and heading are its row of ``centres`` and
+    ``headings`` (the same floats as its body's)."""
     k = angles.shape[0]
     out = np.full(k, np.inf)
+    x, y, heading = centres[own, 0], centres[own, 1], headings[own]
     c, s = math.cos(heading), math.sin(heading)
     for q in range(k):
         ox, oy = offsets[q, 0], offsets[q, 1]
@@ -140,47 +143,60 @@ def warm() -> None:
     """Compile the sweep, or load it from the cache, now rather than at the first tick."""
     if not _compiled:
         _compile()
-    _sweep(0.0, 0.0, 0.0, np.zeros((1, 2)), np.zeros(1), 0.1, 0, np.ones((1, 2)), np.full(1, 0.1),
+    _sweep(0, np.zeros((2, 2)), np.zeros(2), np.zeros((1, 2)), np.zeros(1), 0.1, np.full(2, 0.1),
            np.array([[0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.01]]))
+
+
+class CountingSpace(pymunk.Space):
+    """A pymunk space that counts the calls that add or remove its shapes, bodies or joints: a RayScene
+    looks at the shapes again only when the count moved (comparing them at every tick cost half a sweep)."""
+
+    changes = 0
+
+    def add(self, *objs: Any) -> None:
+        super().add(*objs)
+        self.changes += bool(objs)  # each step ends in an add of nothing (what it deferred)
+
+    def remove(self, *objs: Any) -> None:
+        super().remove(*objs)
+        self.changes += bool(objs)
 
 
 class RayScene:
     """A world's space as the compiled sweep sees it: the static segments, and each robot's disc, its
-    centre read once per physics step (and again after a robot is carried: ``moved``). Rebuilt when a
-    shape is added to or removed from the space, or a robot to the world."""
+    centre and heading read once per physics step (and again after a robot is carried: ``moved``).
+    Rebuilt when a shape is added to or removed from the space (``CountingSpace.changes``), or a robot
+    to the world."""
 
     def __init__(self, world: Any) -> None:
         self.world = world
-        self._shapes_key: tuple[tuple[pymunk.Shape, ...], int] | None = None
+        self._shapes_key: tuple[int, int] | None = None
         self._modelled = False
         self._segments = np.zeros((0, 7))
         self._radii = np.zeros(0)
-        self._centres: tuple[int, np.ndarray] = (-1, np.zeros((0, 2)))
+        self._bodies: tuple[int, np.ndarray, np.ndarray] = (-1, np.zeros((0, 2)), np.zeros(0))
 
     def distances_m(self, robot: Any) -> np.ndarray:
         """``robot``'s IR sweep: compiled where the space is modelled, else pymunk's queries."""
         proximity = robot.proximity
-        if enabled and len(proximity.angles) and self._is_modelled():
+        if enabled and proximity.angles and self._is_modelled():
             if not _compiled:
                 _compile()
-            body = robot.body
-            position = body.position
-            return _sweep(position.x, position.y, body.angle, proximity.offsets_array, proximity.angles_array,
-                          proximity.range_m, robot.id, self._circle_centres(), self._radii, self._segments)
+            _, centres, headings = self._body_state()
+            return _sweep(robot.id, centres, headings, proximity.offsets_array, proximity.angles_array,
+                          proximity.range_m, self._radii, self._segments)
         return proximity.distances_m(robot.space, robot.body, robot.query_filter)
 
     def moved(self) -> None:
         """A body moved outside a physics step: read the centres again."""
-        self._centres = (-1, self._centres[1])
+        self._bodies = (-1, *self._bodies[1:])
 
     def _is_modelled(self) -> bool:
         world = self.world
-        if len(world.space.shapes) > MAX_SHAPES:
-            return False
-        key = (tuple(world.space.shapes), len(world.robots))  # compared by identity: under a us for the lamp
+        key = (world.space.changes, len(world.robots))
         if key != self._shapes_key:
             self._shapes_key = key
-            self._modelled = self._scan()
+            self._modelled = len(world.space.shapes) <= MAX_SHAPES and self._scan()
         return self._modelled
 
     def _scan(self) -> bool:
@@ -210,14 +226,14 @@ class RayScene:
             return False
         self._segments = np.array(segments, float).reshape(-1, 7)
         self._radii = np.array([robot.shape.radius for robot in world.robots], float)
-        self._centres = (-1, np.zeros((0, 2)))
+        self.moved()
         return discs == len(world.robots)  # every robot's disc is in the space (the sweep tests them all)
 
-    def _circle_centres(self) -> np.ndarray:
+    def _body_state(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """(physics step, every robot's centre, its heading), from the world's one read per step."""
         world = self.world
-        stamp, centres = self._centres
-        if stamp != world.physics_steps or len(centres) != len(world.robots):
-            world.bodies.read()  # every body's state in one call: cheaper than a position call per robot
-            centres = np.ascontiguousarray(world.bodies.positions())
-            self._centres = (world.physics_steps, centres)
-        return centres
+        if self._bodies[0] != world.physics_steps or len(self._bodies[2]) != len(world.robots):
+            world.bodies.current(world.physics_steps)
+            self._bodies = (world.physics_steps, np.ascontiguousarray(world.bodies.positions()),
+                            world.bodies.angles())
+        return self._bodies

@@ -26,6 +26,7 @@ import math
 import numpy as np
 import pymunk
 
+from testbed import proximity_compiled
 from testbed.arena import Arena
 from testbed.platforms import Platform
 
@@ -38,6 +39,9 @@ class ProximitySensors:
         self.angles = platform.spec.proximity_angles_rad
         self.offsets_array = np.array(self.offsets, float).reshape(-1, 2)
         self.angles_array = np.array(self.angles, float).reshape(-1)
+        table = np.asarray(platform.proximity_table, float).reshape(-1, 3)
+        self.table_columns = tuple(np.ascontiguousarray(table[:, k]) for k in range(3))
+        self._no_draws = np.zeros(len(self.angles))
 
     def distances_m(self, space: pymunk.Space, body: pymunk.Body, query: pymunk.ShapeFilter,
                     bounding_box_first: bool = True) -> np.ndarray:
@@ -67,6 +71,11 @@ class ProximitySensors:
         return out
 
     def readings(self, distances_m: np.ndarray) -> np.ndarray:
+        """The platform's table at each distance, with relative noise (``proximity_compiled``: the same floats
+        in one compiled loop, for one robot's few sensors)."""
+        if proximity_compiled.enabled and len(distances_m) == len(self._no_draws):
+            draws = self.rng.standard_normal(len(distances_m)) if self.noise else self._no_draws
+            return proximity_compiled.readings(distances_m, self.range_m, self.table_columns, draws, self.noise)
         d = np.minimum(distances_m, self.range_m)
         value = self.platform.proximity_reading(d)
         if self.noise:

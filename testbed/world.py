@@ -27,7 +27,7 @@ from testbed.drive import DriveModel, DriveTable
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.robot import Robot
-from testbed.segment_query_compiled import RayScene
+from testbed.segment_query_compiled import CountingSpace, RayScene
 
 BATCH_MIN_ROBOTS = 32
 """From this many robots the physics step reads and writes body state in batches (bench/scale.py: below it,
@@ -65,7 +65,7 @@ class World:
         self.drive_model, self.bulk_rx = drive_model, bulk_rx
         self.streams = Streams(seed)
         self.env = simpy.Environment()
-        self.space = pymunk.Space()
+        self.space = CountingSpace()
         self.space.gravity = (0.0, 0.0)
         # Chipmunk's defaults assume pixel units; in metres they must shrink.
         self.space.collision_slop = 1e-4
@@ -89,6 +89,8 @@ class World:
         """``_population_of`` as arrays for bulk delivery: the populations, and per robot id the index of its
         population (-1: its own agent; -2: dead); rebuilt when a robot is added, joins a population or dies."""
         self._control_written: list[tuple[float, float, float] | None] = []
+        self._drive_constants: list[tuple[float, float]] = []
+        """Per robot (wheel radius, axle): the joint drive's step reads them for every robot."""
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
@@ -130,7 +132,7 @@ class World:
         self._population_of.append(None)
         self._delivery = None
         robot.on_stop = self._robot_stopped
-        robot.on_carried = lambda _robot: self.ray_scene.moved()
+        robot.on_carried = self._robot_carried
         robot.ray_scene = self.ray_scene
         if self.radio is not None:
             self._join_radio(robot)
@@ -195,6 +197,10 @@ class World:
 
     def _robot_stopped(self, robot: Robot) -> None:
         self._delivery = None
+
+    def _robot_carried(self, robot: Robot) -> None:
+        self.bodies.moved()
+        self.ray_scene.moved()
 
     def add_sensor(self, robot: Robot, field: str, read: Callable[[float], Any]) -> None:
         """Fill ``Observation.<field>`` of ``robot`` with ``read(t_s)`` at every control tick."""
@@ -326,32 +332,34 @@ class World:
         self.physics_steps += 1
 
     def _drive_each(self, dt: float) -> None:
-        """The same step robot by robot: faster for a few robots (no batch buffers), bit-identical (tested).
+        """The same step robot by robot: faster for a few robots (no batch writes), bit-identical (tested).
 
         A control body keeps its velocity until it is set again (it is kinematic), so it is set only
-        when the command changed: a robot standing still or driving straight costs no pymunk write."""
-        drives, written = self.drives, self._control_written
-        enabled = drives.enabled.tolist()
+        when the command changed: a robot standing still or driving straight costs no pymunk write.
+        The headings and speeds come from one batch read after each step (``BodyTable.current``), which
+        the IR sweeps share: cheaper than two attribute reads per robot."""
+        drives, written, bodies = self.drives, self._control_written, self.bodies
         if len(written) != len(self.robots):
             written[:] = [None] * len(self.robots)
-        for i, (robot, (left, right), on) in enumerate(zip(self.robots, drives.wheels_rad_s.tolist(), enabled,
-                                                           strict=True)):
+            self._drive_constants = [(r.platform.spec.wheel_radius_m, r.platform.spec.axle_m) for r in self.robots]
+        bodies.current(self.physics_steps)
+        for i, ((left, right), on, angle, (radius, axle)) in enumerate(zip(
+                drives.wheels_rad_s.tolist(), drives.enabled.tolist(), bodies.angles().tolist(),
+                self._drive_constants, strict=True)):
             if not on:
                 left = right = 0.0
-            spec = robot.platform.spec
-            speed = spec.wheel_radius_m * (left + right) / 2
-            angle = robot.body.angle
-            command = (speed * math.cos(angle), speed * math.sin(angle),
-                       spec.wheel_radius_m * (right - left) / spec.axle_m)
+            speed = radius * (left + right) / 2
+            command = (speed * math.cos(angle), speed * math.sin(angle), radius * (right - left) / axle)
             if command != written[i]:
-                robot.drive.control.velocity = command[:2]
-                robot.drive.control.angular_velocity = command[2]
+                control = self.robots[i].drive.control
+                control.velocity = command[:2]
+                control.angular_velocity = command[2]
                 written[i] = command
         drives.turn(dt)
         self.space.step(dt)
         self.physics_steps += 1
-        speeds = [math.hypot(*robot.body.velocity) * dt for robot in self.robots]
-        self.odometer_m[:] += speeds
+        bodies.current(self.physics_steps)
+        self.odometer_m[:] += [math.hypot(vx, vy) * dt for vx, vy in bodies.velocities().tolist()]
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(phase_s)

@@ -170,3 +170,31 @@ def test_shapes_the_compiled_queries_do_not_model_go_to_pymunk_and_carried_robot
     assert world.ray_scene._is_modelled()
     sweep = world.ray_scene.distances_m(robots[0])
     assert sweep.tobytes() == pymunk_sweep(robots[0]).tobytes() and np.isfinite(sweep).any()
+
+
+def test_compiled_ir_readings_are_numpys_floats_bit_for_bit(monkeypatch):
+    """Distances at every sample point of each platform's table, between them and beyond it, with and
+    without noise: the compiled readings equal numpy's (``np.interp``) to the bit, and draw the same normals."""
+    from testbed import proximity_compiled
+    from testbed.platforms import PLATFORMS
+    from testbed.sensors import ProximitySensors
+    checked = 0
+    for platform in PLATFORMS.values():
+        if not platform.spec.proximity_angles_rad:
+            continue
+        points = np.array([row[0] for row in platform.proximity_table])
+        rng = np.random.default_rng(7)
+        k = len(platform.spec.proximity_angles_rad)
+        samples = np.concatenate([points, np.nextafter(points, np.inf), np.nextafter(points, -np.inf).clip(0),
+                                  rng.uniform(0, points[-1] * 1.3, 4000), [np.inf, 0.0]])
+        samples = np.resize(samples, (len(samples) + k - 1) // k * k).reshape(-1, k)
+        for noise in (True, False):
+            fast, slow = (ProximitySensors(platform, np.random.default_rng(3), noise) for _ in range(2))
+            for d in samples:
+                compiled = fast.readings(d)
+                monkeypatch.setattr(proximity_compiled, "enabled", False)
+                reference = slow.readings(d)
+                monkeypatch.setattr(proximity_compiled, "enabled", True)
+                assert compiled.tobytes() == reference.tobytes()
+                checked += 1
+    assert checked > 1000
