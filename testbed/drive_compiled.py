@@ -46,6 +46,25 @@ def _step(state: np.ndarray, rows: np.ndarray, angle_col: int, velocity_col: int
         odometer[i] += math.hypot(vx, vy) * dt
 
 
+def _joint(state: np.ndarray, rows: np.ndarray, angle_col: int, wheels: np.ndarray, enabled: np.ndarray,
+           wheel_radius: np.ndarray, axle: np.ndarray, written: np.ndarray, changed: np.ndarray,
+           wheel_angle: np.ndarray, dt: float) -> int:
+    k = 0
+    for i in range(rows.shape[0]):
+        angle = state[rows[i], angle_col]
+        left, right = (wheels[i, 0], wheels[i, 1]) if enabled[i] else (0.0, 0.0)
+        speed = wheel_radius[i] * (left + right) / 2
+        vx, vy = speed * math.cos(angle), speed * math.sin(angle)
+        w = wheel_radius[i] * (right - left) / axle[i]
+        if vx != written[i, 0] or vy != written[i, 1] or w != written[i, 2]:
+            written[i, 0], written[i, 1], written[i, 2] = vx, vy, w
+            changed[k] = i
+            k += 1
+        wheel_angle[i, 0] += left * dt
+        wheel_angle[i, 1] += right * dt
+    return k
+
+
 use_for = raycast_compiled.use_for
 """Whether a world of this many robots steps compiled."""
 
@@ -54,7 +73,9 @@ def _compile() -> None:
     global _step, _compiled
     from numba import njit
 
+    global _joint
     _step = njit(cache=True)(_step)
+    _joint = njit(cache=True)(_joint)
     _compiled = True
 
 
@@ -65,6 +86,8 @@ def warm() -> None:
     one = np.ones(1)
     _step(np.zeros((1, 8)), np.zeros(1, np.int64), 0, 1, 3, np.zeros((1, 2)), np.ones(1, bool), one, one, one,
           one, one, one, 0.01, np.zeros((1, 3)), 0, 2, np.zeros((1, 2)), np.zeros(1))
+    _joint(np.zeros((1, 8)), np.zeros(1, np.int64), 0, np.zeros((1, 2)), np.ones(1, bool), one, one,
+           np.full((1, 3), np.nan), np.zeros(1, np.int64), np.zeros((1, 2)), 0.01)
 
 
 def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int], drives, dt_s: float,
@@ -76,3 +99,15 @@ def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int
     _step(state, rows, *cols, drives.wheels_rad_s, drives.enabled, drives.wheel_radius_m, drives.axle_m,
           drives.traction_m_s2, drives.traction_rad_s2, drives.mass_kg, drives.moment_kg_m2, dt_s, push,
           *push_cols, drives.wheel_angle_rad, odometer)
+
+
+def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, written: np.ndarray,
+               changed: np.ndarray, dt_s: float) -> int:
+    """The joint drive's control velocities for the coming step, from the headings in ``state``: each
+    robot's (vx, vy, angular) into its row of ``written`` where it differs from what is there, that
+    robot's index into ``changed``; the wheels turned through the step. Returns how many changed (the
+    caller sets those control bodies: Python's ``_drive_each`` loop, in the same arithmetic)."""
+    if not _compiled:
+        _compile()
+    wheels, enabled, radius, axle, wheel_angle = drives.joint_arrays()
+    return _joint(state, rows, angle_col, wheels, enabled, radius, axle, written, changed, wheel_angle, dt_s)

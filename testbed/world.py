@@ -88,9 +88,9 @@ class World:
         self._delivery: tuple[list[Any], np.ndarray] | None = None
         """``_population_of`` as arrays for bulk delivery: the populations, and per robot id the index of its
         population (-1: its own agent; -2: dead); rebuilt when a robot is added, joins a population or dies."""
-        self._control_written: list[tuple[float, float, float] | None] = []
-        self._drive_constants: list[tuple[float, float]] = []
-        """Per robot (wheel radius, axle): the joint drive's step reads them for every robot."""
+        self._control_written = np.zeros((0, 3))
+        """Per robot, the control body's (vx, vy, angular velocity) last set (NaN: never)."""
+        self._control_changed = np.zeros(0, np.int64)
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
@@ -337,25 +337,20 @@ class World:
         A control body keeps its velocity until it is set again (it is kinematic), so it is set only
         when the command changed: a robot standing still or driving straight costs no pymunk write.
         The headings and speeds come from one batch read after each step (``BodyTable.current``), which
-        the IR sweeps share: cheaper than two attribute reads per robot."""
-        drives, written, bodies = self.drives, self._control_written, self.bodies
-        if len(written) != len(self.robots):
-            written[:] = [None] * len(self.robots)
-            self._drive_constants = [(r.platform.spec.wheel_radius_m, r.platform.spec.axle_m) for r in self.robots]
-        bodies.current(self.physics_steps)
-        for i, ((left, right), on, angle, (radius, axle)) in enumerate(zip(
-                drives.wheels_rad_s.tolist(), drives.enabled.tolist(), bodies.angles().tolist(),
-                self._drive_constants, strict=True)):
-            if not on:
-                left = right = 0.0
-            speed = radius * (left + right) / 2
-            command = (speed * math.cos(angle), speed * math.sin(angle), radius * (right - left) / axle)
-            if command != written[i]:
-                control = self.robots[i].drive.control
-                control.velocity = command[:2]
-                control.angular_velocity = command[2]
-                written[i] = command
-        drives.turn(dt)
+        the IR sweeps share; the commands and wheel turns are one compiled loop (``drive_compiled.joint_step``)."""
+        drives, bodies, robots = self.drives, self.bodies, self.robots
+        if len(self._control_written) != len(robots):
+            self._control_written = np.full((len(robots), 3), np.nan)
+            self._control_changed = np.zeros(len(robots), np.int64)
+        state = bodies.current(self.physics_steps)
+        written = self._control_written
+        changed = drive_compiled.joint_step(state, bodies.rows, bodies.motion_cols[0], drives, written,
+                                            self._control_changed, dt)
+        for i in self._control_changed[:changed].tolist():
+            vx, vy, angular = written[i].tolist()
+            control = robots[i].drive.control
+            control.velocity = (vx, vy)
+            control.angular_velocity = angular
         self.space.step(dt)
         self.physics_steps += 1
         bodies.current(self.physics_steps)
