@@ -10,8 +10,9 @@
    rest: tracker, radio, monitors and SimPy), and the rtf each layer alone
    would allow. A lossy radio makes runs longer in simulated time (robots
    wait for fixes), not slower per simulated second. The runs start after
-   numba's compiled IR queries are loaded (once per process, printed); one
-   more run with them off (``testbed.segment_query_compiled.enabled``)
+   numba's compiled kernels are loaded (once per process, printed); one
+   more run with the compiled IR queries and readings off
+   (``testbed.segment_query_compiled.enabled``, ``testbed.proximity_compiled.enabled``)
    gives their ratio.
 2. The protocol of runs/experiments/lamp.toml (800 runs) through the batch
    runner with ``--jobs`` processes: ``--subset`` runs spread over the whole
@@ -46,7 +47,7 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirna
 from runs.runner import run_experiment  # noqa: E402
 from runs.scenarios.lamp import LAMP, LampParams  # noqa: E402
 from runs.spec import RecordSpec, RunSpec, load_experiment, run_seed  # noqa: E402
-from testbed import segment_query_compiled  # noqa: E402
+from testbed import drive_compiled, proximity_compiled, segment_query_compiled  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -90,8 +91,10 @@ def main() -> None:
     parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
     args = parser.parse_args()
     start = time.perf_counter()
-    segment_query_compiled.warm()  # numba and the compiled IR queries, once per process: not in the rates
-    print(f"compiled IR queries loaded in {time.perf_counter() - start:.2f} s (once per process)")
+    segment_query_compiled.warm()  # numba and the compiled kernels, once per process: not in the rates
+    proximity_compiled.warm()
+    drive_compiled.warm()
+    print(f"compiled kernels loaded in {time.perf_counter() - start:.2f} s (once per process)")
     sim_a, wall_a, status_a, layers = one_run("analytic")
     sim_i, wall_i, status_i, _ = one_run("image")
     sim_g, wall_g, status_g, _ = one_run("analytic", "generic")
@@ -107,10 +110,11 @@ def main() -> None:
           f"rtf {rtf_g:.0f} ({status_g})")
     print(f"analytic / image speed ratio: {rtf_a / rtf_i:.1f}; e-puck / generic: rtf {rtf_a / rtf_g:.2f}, "
           f"wall per run {wall_a / wall_g:.2f}")
-    segment_query_compiled.enabled = False
+    segment_query_compiled.enabled = proximity_compiled.enabled = False
     sim_p, wall_p, _, _ = one_run("analytic")
-    segment_query_compiled.enabled = True
-    print(f"one run, e-puck profile, IR sweeps by pymunk's queries (segment_query_compiled off): rtf "
+    segment_query_compiled.enabled = proximity_compiled.enabled = True
+    print(f"one run, e-puck profile, IR sweeps by pymunk's queries and readings by np.interp (both compiled "
+          f"paths off): rtf "
           f"{sim_p / wall_p:.0f}; compiled / pymunk {rtf_a / (sim_p / wall_p):.2f}"
           + ("" if sim_p == sim_a else " (NOT the same run: the simulated times differ)"))
     ran, wall, total = protocol_wall_s(args.subset, args.full, args.jobs)

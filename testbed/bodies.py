@@ -94,6 +94,7 @@ class BodyTable:
 
     def write_controls(self, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
         """Set the control bodies' velocities; every other body keeps the velocity just read."""
+        self.moved()  # the state read before no longer holds the control bodies' velocities
         self._write(self.control_rows, vx, vy, angular)
 
     def push_bodies(self, fx: np.ndarray, fy: np.ndarray, torque: np.ndarray) -> None:

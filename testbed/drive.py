@@ -61,7 +61,7 @@ class DriveTable:
 
     def __init__(self) -> None:
         self.count = 0
-        self._joint: tuple[np.ndarray, ...] | None = None
+        self._views: tuple[np.ndarray, ...] | None = None
         self._rows = {name: np.zeros((8, width) if width else 8, bool if name == "enabled" else float)
                       for name, width in self.FIELDS.items()}
 
@@ -87,7 +87,7 @@ class DriveTable:
             self._rows = {k: np.concatenate([v, np.zeros_like(v)]) for k, v in self._rows.items()}
         spec, i = platform.spec, self.count
         self.count += 1
-        self._joint = None
+        self._views = None
         self.enabled[i] = True
         self.wheel_radius_m[i], self.axle_m[i] = spec.wheel_radius_m, spec.axle_m
         self.max_wheel_speed_rad_s[i] = spec.max_wheel_speed_rad_s
@@ -117,12 +117,14 @@ class DriveTable:
         w_cap = self.traction_rad_s2 * dt_s
         return dvx * scale, dvy * scale, np.clip(w - angular_rad_s, -w_cap, w_cap) * self.moment_kg_m2 / dt_s
 
-    def joint_arrays(self) -> tuple[np.ndarray, ...]:
-        """(wheels_rad_s, enabled, wheel_radius_m, axle_m, wheel_angle_rad), the views kept until a robot is
-        added: the joint drive's compiled step asks for them every step."""
-        if self._joint is None:
-            self._joint = (self.wheels_rad_s, self.enabled, self.wheel_radius_m, self.axle_m, self.wheel_angle_rad)
-        return self._joint
+    def step_arrays(self) -> tuple[np.ndarray, ...]:
+        """(wheels_rad_s, enabled, wheel_radius_m, axle_m, wheel_angle_rad, traction_m_s2, traction_rad_s2,
+        mass_kg, moment_kg_m2), the views kept until a robot is added: the compiled steps
+        (``drive_compiled``) ask for them every step, and nine properties cost as much as the step."""
+        if self._views is None:
+            self._views = (self.wheels_rad_s, self.enabled, self.wheel_radius_m, self.axle_m, self.wheel_angle_rad,
+                           self.traction_m_s2, self.traction_rad_s2, self.mass_kg, self.moment_kg_m2)
+        return self._views
 
     def turn(self, dt_s: float) -> None:
         """Turn the wheels through one step (encoders count this, slipping or not)."""

@@ -96,9 +96,9 @@ def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int
     torque for the coming step, turn the wheels and add the step's distance to ``odometer``, in place."""
     if not _compiled:
         _compile()
-    _step(state, rows, *cols, drives.wheels_rad_s, drives.enabled, drives.wheel_radius_m, drives.axle_m,
-          drives.traction_m_s2, drives.traction_rad_s2, drives.mass_kg, drives.moment_kg_m2, dt_s, push,
-          *push_cols, drives.wheel_angle_rad, odometer)
+    wheels, enabled, radius, axle, wheel_angle, traction_m_s2, traction_rad_s2, mass, moment = drives.step_arrays()
+    _step(state, rows, *cols, wheels, enabled, radius, axle, traction_m_s2, traction_rad_s2, mass, moment, dt_s,
+          push, *push_cols, wheel_angle, odometer)
 
 
 def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, written: np.ndarray,
@@ -109,5 +109,5 @@ def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, writ
     caller sets those control bodies: Python's ``_drive_each`` loop, in the same arithmetic)."""
     if not _compiled:
         _compile()
-    wheels, enabled, radius, axle, wheel_angle = drives.joint_arrays()
+    wheels, enabled, radius, axle, wheel_angle = drives.step_arrays()[:5]
     return _joint(state, rows, angle_col, wheels, enabled, radius, axle, written, changed, wheel_angle, dt_s)

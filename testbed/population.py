@@ -68,7 +68,7 @@ class Population:
     def proximity_distances_m(self) -> np.ndarray:
         world = self.world
         bodies = world.bodies
-        bodies.read()
+        bodies.current(world.physics_steps)  # the physics step's read, if it made one at this step
         positions, angles = bodies.positions(), bodies.angles()
         poses = np.column_stack([positions, angles])
         if len(self.radii_m) != len(world.robots):  # robots were added since the last tick

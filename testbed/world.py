@@ -154,7 +154,7 @@ class World:
         stamp = (self.physics_steps, len(self.robots))
         if self._radio_stamp != stamp:
             if len(self.robots) >= BATCH_MIN_ROBOTS:
-                self.bodies.read()
+                self.bodies.current(self.physics_steps)  # the physics step's own read, when it made one
                 xy = self.bodies.positions()
             else:
                 xy = np.array([tuple(r.body.position) for r in self.robots], float).reshape(-1, 2)
@@ -301,12 +301,12 @@ class World:
 
     def _drive_batched(self, dt: float) -> None:
         """One physics step with every robot's drive and odometer in numpy (``pymunk.batch``)."""
-        self.bodies.read()
+        self.bodies.current(self.physics_steps)
         self.bodies.write_controls(*self.drives.control_velocities(self.bodies.angles()))
         self.drives.turn(dt)
         self.space.step(dt)
         self.physics_steps += 1
-        self.bodies.read()
+        self.bodies.current(self.physics_steps)
         v = self.bodies.velocities()
         self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
 
@@ -317,7 +317,7 @@ class World:
         contacts, so the velocity read here is the one this step moves with: the odometer needs
         no second read."""
         bodies = self.bodies
-        state = bodies.read()
+        state = bodies.current(self.physics_steps)  # a population's sensors may have read it at this step
         if drive_compiled.use_for(len(self.robots)):  # the same arithmetic in one compiled loop
             push = bodies.push_buffer()
             drive_compiled.explicit_step(state, bodies.rows, bodies.motion_cols, self.drives, dt, push,
