@@ -146,8 +146,8 @@ class DifferentialDrive:
 
     def command(self, left_rad_s: float, right_rad_s: float) -> None:
         limit = self.platform.spec.max_wheel_speed_rad_s
-        self.table.wheels_rad_s[self.index] = (min(max(float(left_rad_s), -limit), limit),
-                                               min(max(float(right_rad_s), -limit), limit))
+        self.table.step_arrays()[0][self.index] = (min(max(float(left_rad_s), -limit), limit),
+                                                   min(max(float(right_rad_s), -limit), limit))
 
     @property
     def wheels_rad_s(self) -> tuple[float, float]:
@@ -157,6 +157,10 @@ class DifferentialDrive:
     @property
     def wheel_angle_rad(self) -> np.ndarray:
         return self.table.wheel_angle_rad[self.index]
+
+    def wheel_angles_rad(self) -> list[float]:
+        """``wheel_angle_rad`` as two floats (what the encoders read at every tick)."""
+        return self.table.step_arrays()[4][self.index].tolist()
 
     @property
     def enabled(self) -> bool:

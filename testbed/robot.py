@@ -79,7 +79,7 @@ class Robot:
             t_s=t_s, tick=tick,
             proximity=tuple(self.proximity.readings(distances).tolist()),
             floor=tuple(self.floor.readings(self.arena, x, y, heading)),
-            wheel_steps=self.encoders.counts(self.drive.wheel_angle_rad),
+            wheel_steps=self.encoders.counts(self.drive.wheel_angles_rad()),
             rx=rx,
             camera_pan_rad=None if self.pan_tilt is None else self.pan_tilt.angle_at(t_s),
         )

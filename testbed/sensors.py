@@ -112,7 +112,8 @@ class WheelEncoders:
 
     def counts(self, wheel_angle_rad: list[float] | np.ndarray) -> tuple[int, int]:
         """Steps counted by each wheel, in plain floats (two wheels: numpy's call overhead is the cost)."""
-        left, right = (float(a) * self.steps_per_rad for a in wheel_angle_rad)
+        left, right = wheel_angle_rad
+        left, right = float(left) * self.steps_per_rad, float(right) * self.steps_per_rad
         if self.noise:
             k = self.platform.encoder_noise_steps2_per_step
             (last_left, last_right), (slip_left, slip_right) = self.last_true, self.slip

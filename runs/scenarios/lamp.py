@@ -352,8 +352,11 @@ class LampScenario:
         tol = p.fill_tolerance_m
 
         def filled(slots) -> int:
-            poses = world.poses()[:, :2]
-            return sum(bool(np.min(np.hypot(poses[:, 0] - x, poses[:, 1] - y)) < tol) for x, y, _, _ in slots)
+            """Slots with a robot within ``tol``: one (slots, robots) array of the same distances."""
+            poses = world.poses()
+            xy = np.array([(x, y) for x, y, _, _ in slots], float).reshape(-1, 2)
+            d = np.hypot(poses[None, :, 0] - xy[:, 0:1], poses[None, :, 1] - xy[:, 1:2])
+            return int((d.min(axis=1) < tol).sum())
 
         def monitor(t: float) -> None:
             phase = state["phase"]
