@@ -94,12 +94,11 @@ class FloorSensors:
             return []
         c, s = math.cos(heading), math.sin(heading)
         p = self.platform
-        span = p.floor_white - p.floor_black
-        values = [p.floor_black + span * arena.reflectance_at(x + c * ox - s * oy, y + s * ox + c * oy)
-                  for ox, oy in self.offsets]
+        black, span, reflectance = p.floor_black, p.floor_white - p.floor_black, arena.reflectance_at
+        values = [black + span * reflectance(x + c * ox - s * oy, y + s * ox + c * oy) for ox, oy in self.offsets]
         if self.noise:
-            draws = self.rng.standard_normal(len(values)).tolist()
-            values = [v * (1.0 + p.floor_relative_noise * d) for v, d in zip(values, draws, strict=True)]
+            k, draws = p.floor_relative_noise, self.rng.standard_normal(len(values)).tolist()
+            values = [v * (1.0 + k * d) for v, d in zip(values, draws, strict=True)]
         return values
 
 
