@@ -36,7 +36,7 @@ Two models of the same traction limit (``DRIVE_MODELS``):
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
 import pymunk
@@ -46,6 +46,20 @@ from testbed.platforms import Platform
 
 DriveModel = Literal["joint", "explicit"]
 DRIVE_MODELS: tuple[DriveModel, ...] = ("joint", "explicit")
+
+
+class DriveArrays(NamedTuple):
+    """A ``DriveTable``'s views of the rows in use, as the compiled steps take them."""
+
+    wheels_rad_s: np.ndarray
+    enabled: np.ndarray
+    wheel_radius_m: np.ndarray
+    axle_m: np.ndarray
+    wheel_angle_rad: np.ndarray
+    traction_m_s2: np.ndarray
+    traction_rad_s2: np.ndarray
+    mass_kg: np.ndarray
+    moment_kg_m2: np.ndarray
 
 
 class DriveTable:
@@ -61,7 +75,7 @@ class DriveTable:
 
     def __init__(self) -> None:
         self.count = 0
-        self._views: tuple[np.ndarray, ...] | None = None
+        self._views: DriveArrays | None = None
         self._rows = {name: np.zeros((8, width) if width else 8, bool if name == "enabled" else float)
                       for name, width in self.FIELDS.items()}
 
@@ -117,19 +131,17 @@ class DriveTable:
         w_cap = self.traction_rad_s2 * dt_s
         return dvx * scale, dvy * scale, np.clip(w - angular_rad_s, -w_cap, w_cap) * self.moment_kg_m2 / dt_s
 
-    def step_arrays(self) -> tuple[np.ndarray, ...]:
-        """(wheels_rad_s, enabled, wheel_radius_m, axle_m, wheel_angle_rad, traction_m_s2, traction_rad_s2,
-        mass_kg, moment_kg_m2), the views kept until a robot is added: the compiled steps
-        (``drive_compiled``) ask for them every step, and nine properties cost as much as the step."""
+    def arrays(self) -> DriveArrays:
+        """The views, kept until a robot is added: the compiled steps (``drive_compiled``) and each tick's
+        command ask for them, and nine properties cost as much as a step."""
         if self._views is None:
-            self._views = (self.wheels_rad_s, self.enabled, self.wheel_radius_m, self.axle_m, self.wheel_angle_rad,
-                           self.traction_m_s2, self.traction_rad_s2, self.mass_kg, self.moment_kg_m2)
+            self._views = DriveArrays(*(self._view(name) for name in DriveArrays._fields))
         return self._views
 
     def turn(self, dt_s: float) -> None:
         """Turn the wheels through one step (encoders count this, slipping or not)."""
-        rows, n = self._rows, self.count  # the arrays themselves: the views' properties cost as much as the sum
-        rows["wheel_angle_rad"][:n] += np.where(rows["enabled"][:n, None], rows["wheels_rad_s"][:n], 0.0) * dt_s
+        a = self.arrays()
+        a.wheel_angle_rad[:] += np.where(a.enabled[:, None], a.wheels_rad_s, 0.0) * dt_s
 
 
 class DifferentialDrive:
@@ -146,8 +158,8 @@ class DifferentialDrive:
 
     def command(self, left_rad_s: float, right_rad_s: float) -> None:
         limit = self.platform.spec.max_wheel_speed_rad_s
-        self.table.step_arrays()[0][self.index] = (min(max(float(left_rad_s), -limit), limit),
-                                                   min(max(float(right_rad_s), -limit), limit))
+        self.table.arrays().wheels_rad_s[self.index] = (min(max(float(left_rad_s), -limit), limit),
+                                                        min(max(float(right_rad_s), -limit), limit))
 
     @property
     def wheels_rad_s(self) -> tuple[float, float]:
@@ -160,7 +172,7 @@ class DifferentialDrive:
 
     def wheel_angles_rad(self) -> list[float]:
         """``wheel_angle_rad`` as two floats (what the encoders read at every tick)."""
-        return self.table.step_arrays()[4][self.index].tolist()
+        return self.table.arrays().wheel_angle_rad[self.index].tolist()
 
     @property
     def enabled(self) -> bool:

@@ -96,9 +96,9 @@ def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int
     torque for the coming step, turn the wheels and add the step's distance to ``odometer``, in place."""
     if not _compiled:
         _compile()
-    wheels, enabled, radius, axle, wheel_angle, traction_m_s2, traction_rad_s2, mass, moment = drives.step_arrays()
-    _step(state, rows, *cols, wheels, enabled, radius, axle, traction_m_s2, traction_rad_s2, mass, moment, dt_s,
-          push, *push_cols, wheel_angle, odometer)
+    a = drives.arrays()
+    _step(state, rows, *cols, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, a.traction_m_s2,
+          a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, *push_cols, a.wheel_angle_rad, odometer)
 
 
 def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, written: np.ndarray,
@@ -109,5 +109,6 @@ def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, writ
     caller sets those control bodies: Python's ``_drive_each`` loop, in the same arithmetic)."""
     if not _compiled:
         _compile()
-    wheels, enabled, radius, axle, wheel_angle = drives.step_arrays()[:5]
-    return _joint(state, rows, angle_col, wheels, enabled, radius, axle, written, changed, wheel_angle, dt_s)
+    a = drives.arrays()
+    return _joint(state, rows, angle_col, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, written, changed,
+                  a.wheel_angle_rad, dt_s)
