@@ -114,9 +114,15 @@ def test_physics_step_equals_the_reference_step_bit_for_bit(monkeypatch, batch_f
             r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))  # pushing, turning, colliding
         world.robots[3].stop()
     batched, reference = worlds
-    batched.run(2.0)
-    for _ in range(batched.physics_steps):
-        per_robot_reference_step(reference)
+    for until, spin in ((0.8, None), (1.4, 1.5), (2.0, 2.5)):  # then turns on the spot at two rates: only the
+        if spin is not None:                                      # angular velocity changes between them
+            for world in worlds:
+                for r in world.robots[:8]:
+                    r.act(Action(wheels=(-spin, spin)))
+        steps = batched.physics_steps
+        batched.run(until)
+        for _ in range(batched.physics_steps - steps):
+            per_robot_reference_step(reference)
     assert batched.physics_steps >= 199
     for a, b in zip(batched.robots, reference.robots, strict=True):
         assert (a.body.position.x, a.body.position.y, a.body.angle) == (b.body.position.x, b.body.position.y,
