@@ -23,6 +23,8 @@
 3. With ``--before REV``: the same one-run figures and the same protocol
    subset on a worktree of REV (an earlier commit: the code before an
    optimization), each in its own process, side by side with this tree's.
+   That process makes one untimed run first: a fresh worktree has no numba
+   cache, and its first run would include compiling that tree's kernels.
    Run it with ``taskset -c 0`` for the one-core rtf (the protocol then runs
    its jobs on one core too; leave taskset off for the 2-core wall time).
 
@@ -47,7 +49,6 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirna
 from runs.runner import run_experiment  # noqa: E402
 from runs.scenarios.lamp import LAMP, LampParams  # noqa: E402
 from runs.spec import RecordSpec, RunSpec, load_experiment, run_seed  # noqa: E402
-from testbed import drive_compiled, proximity_compiled, segment_query_compiled  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -74,6 +75,7 @@ def in_tree(tree: Path, subset: int, jobs: int) -> dict:
     """This script's one-run and protocol figures, measured in another checkout (its own process)."""
     code = (f"import json, sys; sys.argv = ['lamp']; sys.path.insert(0, {str(tree)!r}); "
             f"sys.path.insert(0, {str(Path(__file__).parent)!r}); import lamp as bench; "
+            f"bench.one_run('analytic', 'generic'); "  # untimed: loads or compiles whatever kernels that tree has
             f"sim, wall, status, _ = bench.one_run('analytic', 'generic'); "
             f"sim_e, wall_e, _, _ = bench.one_run('analytic'); "
             f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
@@ -90,6 +92,8 @@ def main() -> None:
     parser.add_argument("--full", action="store_true", help="run all 800 runs instead of extrapolating")
     parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
     args = parser.parse_args()
+    # imported here, not at the top: ``in_tree`` imports this module in older checkouts, which may lack them
+    from testbed import drive_compiled, proximity_compiled, segment_query_compiled
     start = time.perf_counter()
     segment_query_compiled.warm()  # numba and the compiled kernels, once per process: not in the rates
     proximity_compiled.warm()
