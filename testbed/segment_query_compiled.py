@@ -20,9 +20,13 @@ visits them all, so its work grows with the shapes: up to ``MAX_SHAPES``.
 Anything else in the space (movable objects, obstacles, a shape a scenario
 added) sends the sweep back to pymunk. One shortcut of mechanism, not of
 model: a disc's centre is its body's position, which is Chipmunk's cached
-centre after every step and every ``reindex_shapes_for_body`` (a body moved
-by hand without reindexing would be seen where it is, not where Chipmunk
-last cached it). Compiled on first use and cached, as the other kernels are.
+centre after every step and every ``reindex_shapes_for_body``. The centres,
+and the sweeping robot's own position and heading, come from the world's one
+batch read per physics step (``BodyTable.current``), read again after
+``Robot.carry_to``; a body moved by hand any other way between two steps is
+seen where it was at the last step (pymunk's queries would see its new
+position against the shapes Chipmunk last indexed). Compiled on first use and
+cached, as the other kernels are.
 """
 
 from __future__ import annotations
