@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import simpy
 
-from radio import phy
+from radio import phy, range_query_compiled
 from radio.config import RadioConfig
 from radio.links import Shadowing
 from radio.neighbours import AirNear, CellGrid
@@ -281,7 +281,11 @@ class Medium:
             d = distances_m(where, sx, sy, sz)
             keep = (d <= self.cutoff_range_m(source)) & (ids != source)
             return np.flatnonzero(keep), d[keep]
-        rows = self._grid_for(where).candidates(sx, sy)  # a superset, in row order: the scan's test on it
+        grid = self._grid_for(where)
+        if range_query_compiled.enabled:  # the same rows and distances in one compiled call
+            return range_query_compiled.rows_in_range(grid, where, ids, source, (sx, sy, sz),
+                                                      self.cutoff_range_m(source))
+        rows = grid.candidates(sx, sy)  # a superset, in row order: the scan's test on it
         d = distances_m(where[rows], sx, sy, sz)
         keep = (d <= self.cutoff_range_m(source)) & (ids[rows] != source)
         return rows[keep], d[keep]

@@ -137,3 +137,33 @@ def test_a_node_added_while_frames_are_on_the_air_hears_only_later_ones(medium):
     env.process(script())
     env.run(0.3)
     assert (1, b"first") in heard and (2, b"first") not in heard and (2, b"second") in heard
+
+
+def test_the_compiled_range_query_is_the_grid_query_bit_for_bit():
+    """Random fields, antennas at several heights, some nodes on cells' edges and stacked on each other, senders
+    everywhere (corners included): the compiled query returns the numpy grid query's rows and distances, to the bit."""
+    from radio import range_query_compiled
+    from radio.medium import distances_m
+    from radio.neighbours import CellGrid
+    rng = np.random.default_rng(11)
+    checked = found = 0
+    for n, side_m, cell_m in ((400, 120.0, 21.0), (3000, 300.0, 19.5), (50, 10.0, 25.0)):
+        xy = rng.uniform(0, side_m, (n, 2))
+        xy[:20] = np.round(xy[:20] / cell_m) * cell_m  # on cell edges
+        xy[20:25] = xy[25]  # stacked
+        where = np.column_stack([xy, rng.uniform(0.0, 1.5, n)])  # antennas at several heights
+        ids = np.arange(n, dtype=np.int64) * 3 + 1  # ids are not rows
+        grid = CellGrid(where[:, :2], cell_m)
+        for row in [*range(0, n, max(1, n // 60)), 20, 25]:
+            sx, sy, sz = where[row]
+            cutoff = cell_m * rng.uniform(0.5, 1.0)
+            rows = grid.candidates(sx, sy)
+            d = distances_m(where[rows], sx, sy, sz)
+            keep = (d <= cutoff) & (ids[rows] != ids[row])
+            compiled_rows, compiled_d = range_query_compiled.rows_in_range(grid, where, ids, int(ids[row]),
+                                                                           (sx, sy, sz), cutoff)
+            assert compiled_rows.tolist() == rows[keep].tolist()
+            assert compiled_d.tobytes() == d[keep].tobytes()
+            checked += 1
+            found += len(compiled_rows)
+    assert checked > 150 and found > 1000
