@@ -21,6 +21,16 @@ from testbed import raycast_compiled
 _compiled = False
 
 
+def _commanded(i: int, angle: float, wheels: np.ndarray, enabled: np.ndarray, wheel_radius: np.ndarray,
+               axle: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Robot ``i``'s wheel speeds (0 when disabled) and the body velocity (vx, vy, angular) they command at
+    heading ``angle``: ``DriveTable.control_velocities`` for one robot, shared by both compiled steps."""
+    left, right = (wheels[i, 0], wheels[i, 1]) if enabled[i] else (0.0, 0.0)
+    speed = wheel_radius[i] * (left + right) / 2
+    return (left, right, speed * math.cos(angle), speed * math.sin(angle),
+            wheel_radius[i] * (right - left) / axle[i])
+
+
 def _step(state: np.ndarray, rows: np.ndarray, angle_col: int, velocity_col: int, angular_col: int,
           wheels: np.ndarray, enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray,
           traction_m_s2: np.ndarray, traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray,
@@ -30,10 +40,8 @@ def _step(state: np.ndarray, rows: np.ndarray, angle_col: int, velocity_col: int
         row = rows[i]
         angle = state[row, angle_col]
         vx, vy, w = state[row, velocity_col], state[row, velocity_col + 1], state[row, angular_col]
-        left, right = (wheels[i, 0], wheels[i, 1]) if enabled[i] else (0.0, 0.0)
-        speed = wheel_radius[i] * (left + right) / 2
-        angular = wheel_radius[i] * (right - left) / axle[i]
-        dvx, dvy = speed * math.cos(angle) - vx, speed * math.sin(angle) - vy
+        left, right, cvx, cvy, angular = _commanded(i, angle, wheels, enabled, wheel_radius, axle)
+        dvx, dvy = cvx - vx, cvy - vy
         dv = math.hypot(dvx, dvy)
         cap = traction_m_s2[i] * dt
         scale = (cap / max(dv, 1e-300) if dv > cap else 1.0) * mass[i] / dt
@@ -52,10 +60,7 @@ def _joint(state: np.ndarray, rows: np.ndarray, angle_col: int, wheels: np.ndarr
     k = 0
     for i in range(rows.shape[0]):
         angle = state[rows[i], angle_col]
-        left, right = (wheels[i, 0], wheels[i, 1]) if enabled[i] else (0.0, 0.0)
-        speed = wheel_radius[i] * (left + right) / 2
-        vx, vy = speed * math.cos(angle), speed * math.sin(angle)
-        w = wheel_radius[i] * (right - left) / axle[i]
+        left, right, vx, vy, w = _commanded(i, angle, wheels, enabled, wheel_radius, axle)
         if vx != written[i, 0] or vy != written[i, 1] or w != written[i, 2]:
             written[i, 0], written[i, 1], written[i, 2] = vx, vy, w
             changed[k] = i
@@ -70,10 +75,10 @@ use_for = raycast_compiled.use_for
 
 
 def _compile() -> None:
-    global _step, _compiled
+    global _commanded, _step, _joint, _compiled
     from numba import njit
 
-    global _joint
+    _commanded = njit(cache=True)(_commanded)  # first: the steps call it by its global name
     _step = njit(cache=True)(_step)
     _joint = njit(cache=True)(_joint)
     _compiled = True
