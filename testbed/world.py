@@ -150,14 +150,12 @@ class World:
         """Every robot's antenna (x, y, height), row = robot id: the radio's range query in one array.
 
         Bodies move only in the physics step, so the array is read once per step (when a frame
-        asks) and equals what each robot's own position callable would give."""
+        asks) and equals what each robot's own position callable would give. The positions are the
+        physics step's own batch read (``BodyTable.current``), whatever the number of robots."""
         stamp = (self.physics_steps, len(self.robots))
         if self._radio_stamp != stamp:
-            if len(self.robots) >= BATCH_MIN_ROBOTS:
-                self.bodies.current(self.physics_steps)  # the physics step's own read, when it made one
-                xy = self.bodies.positions()
-            else:
-                xy = np.array([tuple(r.body.position) for r in self.robots], float).reshape(-1, 2)
+            self.bodies.current(self.physics_steps)
+            xy = self.bodies.positions()
             self._radio_xyz = np.column_stack([xy, np.full(len(xy), self.antenna_height_m)])
             self._radio_stamp = stamp
         return self._radio_xyz
