@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import simpy
 
-from radio import phy, range_query_compiled
+from radio import air_compiled, phy, range_query_compiled
 from radio.config import RadioConfig
 from radio.links import Shadowing
 from radio.neighbours import AirNear, CellGrid
@@ -86,7 +86,10 @@ class Transmission:
     power_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Received power at each of ``rows``."""
     dense_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Received power at every row (0 where not heard), for the signal sums."""
+    """Received power at every row (0 where not heard), for the signal sums: its row of the medium's on-air
+    matrix while on the air."""
+    slot: int = -1
+    """Its row of the on-air matrix (``Medium._air_mw``)."""
     near: tuple[np.ndarray, float, float] | None = None
     """Where its sender stood, its cutoff range and the travel then (``radio.neighbours.AirNear``): the
     receivers' signal sums visit only the transmissions that can reach them. None: visit all."""
@@ -164,6 +167,17 @@ class Medium:
         """From this many nodes, the receivers in range come from a cell grid (``radio.neighbours``) instead
         of a scan of every node (None: always the scan); the same rows either way."""
         self._air = AirNear()
+        self._air_mw = np.zeros((8, 0))
+        """The on-air matrix: a row per node, a column per transmission on the air (``Transmission.slot``),
+        the power each node receives of each; a free column is all zeros. A node's row is contiguous, as its
+        signal sums read it."""
+        self._free_slots: list[int] = []
+        self._air_order = np.zeros((2, 8), np.int64)
+        """The slots (row 0) and ids (row 1) of the transmissions on the air, in start order, in its first
+        ``len(self.active)`` columns."""
+        self.compiled = air_compiled.enabled and config.error_model == "oqpsk" and air_compiled.equals_numpy()
+        """Whether the signal sums, SINR segments and fates run compiled (``radio.air_compiled``: the same
+        floats); then every sum visits every transmission on the air, and ``AirNear`` is not kept."""
         self._travel_m = 0.0
         self._tracked = True  # every position so far came from the table (so _travel_m bounds every move)
 
@@ -181,8 +195,11 @@ class Medium:
 
     def _add_row(self, node_id: int) -> None:
         """Reception state for a new node (``ReferenceMedium`` keeps its own)."""
+        nodes = len(self._order)
+        if nodes > len(self._air_mw):  # grow by doubling; a new node's row is zero: it hears no frame on the air
+            self._resize_air(2 * len(self._air_mw), self._air_mw.shape[1])
         for tx in self.active.values():  # a node added while frames are on the air does not hear them
-            tx.dense_mw = np.append(tx.dense_mw, 0.0)
+            tx.dense_mw = self._air_mw[:nodes, tx.slot]
         if len(self._order) > len(self.rows["locked_tx"]):  # grow by doubling
             grown = {name: np.zeros(max(8, 2 * len(a)), a.dtype) for name, a in self.rows.items()}
             for name, a in self.rows.items():
@@ -190,6 +207,44 @@ class Medium:
             grown["locked_tx"][len(self.rows["locked_tx"]):] = -1
             grown["min_sinr"][len(self.rows["min_sinr"]):] = math.inf
             self.rows = grown
+
+    # --- the on-air matrix --------------------------------------------------------
+    def _resize_air(self, nodes: int, slots: int) -> None:
+        old = self._air_mw
+        grown = np.zeros((nodes, slots))
+        grown[:len(old), :old.shape[1]] = old
+        self._air_mw = grown
+        self._free_slots = sorted(set(self._free_slots) | set(range(old.shape[1], slots)), reverse=True)
+        for tx in self.active.values():
+            tx.dense_mw = grown[:len(self._order), tx.slot]
+
+    def _take_slot(self, tx: Transmission) -> None:
+        """A free column of the on-air matrix for ``tx`` (``tx.dense_mw`` becomes a view of it)."""
+        if not self._free_slots:
+            self._resize_air(len(self._air_mw), max(8, 2 * self._air_mw.shape[1]))
+        tx.slot = self._free_slots.pop()
+        tx.dense_mw = self._air_mw[:len(self._order), tx.slot]
+
+    def _on_air_now(self, tx: Transmission) -> None:
+        """``tx`` joins those on the air (after every one on the air already: ids ascend in start order)."""
+        n = len(self.active)
+        if n == self._air_order.shape[1]:
+            self._air_order = np.concatenate([self._air_order, np.zeros_like(self._air_order)], axis=1)
+        self._air_order[:, n] = tx.slot, tx.tx_id
+        self.active[tx.tx_id] = tx
+
+    def _off_air(self, tx: Transmission) -> None:
+        n = len(self.active)
+        k = int(np.searchsorted(self._air_order[1, :n], tx.tx_id))
+        self._air_order[:, k:n - 1] = self._air_order[:, k + 1:n]
+        del self.active[tx.tx_id]
+        self._air_mw[tx.rows, tx.slot] = 0.0  # a free column is all zeros
+        self._free_slots.append(tx.slot)
+
+    def _air_slots(self) -> tuple[np.ndarray, np.ndarray]:
+        """The slots and ids of the transmissions on the air, in start order."""
+        n = len(self.active)
+        return self._air_order[0, :n], self._air_order[1, :n]
 
     def use_position_table(self, table: Callable[[], np.ndarray] | None) -> None:
         """Read the positions of the nodes added ``in_table`` from ``table()`` (row i: node i) in one call.
@@ -357,6 +412,10 @@ class Medium:
         """Sum of the signals each row hears, in the order the transmissions started (optionally not
         counting the one it is locked onto); ``near``: the rows lie within that reach (``_on_air``);
         ``on_air``: ``_on_air(near)`` already found at this instant."""
+        if self.compiled:
+            slots, tx_ids = self._air_slots()
+            return air_compiled.signal_sums_mw(rows, slots, tx_ids, self._air_mw, self.rows["locked_tx"],
+                                               exclude_locked)
         total = np.zeros(len(rows))
         locked = self.rows["locked_tx"][rows] if exclude_locked else None
         for tx in self._on_air(near) if on_air is None else on_air:
@@ -371,6 +430,9 @@ class Medium:
         transmission's power there costs less than the test that would skip it (on the 10,000-robot
         field, 56 on the air: 20 us a call against 39 us, the same sums)."""
         row = self.row_of[node_id]
+        if self.compiled:
+            return float(phy.mw_to_db(self.noise_mw + air_compiled.energy_mw(row, self._air_slots()[0],
+                                                                               self._air_mw)))
         signals = 0
         for tx in self.active.values():
             heard = tx.dense_mw[row]
@@ -394,7 +456,7 @@ class Medium:
             self._report_lost(np.array([sender]), "busy")
         r["transmitting"][sender] = True
         rows, d_m = self._rows_in_range(frame.source)
-        tx.dense_mw = np.zeros(len(self._order))
+        self._take_slot(tx)
         if len(rows):
             others = self.node_ids()[rows]
             power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
@@ -402,11 +464,11 @@ class Medium:
             tx.rows = rows[heard]
             tx.power_mw = power[heard]
             if len(tx.rows):
-                if self._tracked:
+                if self._tracked and not self.compiled:
                     tx.near = (self.positions()[sender], self.cutoff_range_m(frame.source), self._travel_m)
                 self._signals_start(tx)
                 tx.dense_mw[tx.rows] = tx.power_mw
-        self.active[tx.tx_id] = tx
+        self._on_air_now(tx)
         if tx.near is not None:
             self._air.add(tx.tx_id, tx, *tx.near)
         yield self.env.timeout(tx.end_s - now)
@@ -414,23 +476,29 @@ class Medium:
 
     def _signals_start(self, tx: Transmission) -> None:
         """``tx`` reaches its receivers: each one is busy, locks onto it, or loses it at once."""
-        r, rows, p = self.rows, tx.rows, tx.power_mw
-        on_air = self._on_air(tx.near)  # the same transmissions for both sums: nothing starts or ends between
-        self._close_segments(rows, tx.near, on_air)
-        interference = self._signal_mw(rows, on_air=on_air)
+        r, rows, p, c = self.rows, tx.rows, tx.power_mw, self.config
         floor = INTERFERENCE_FLOOR_FACTOR * self.noise_mw
-        sinr_db = 10 * np.log10(p / (self.noise_mw + interference))
-        transmitting = r["transmitting"][rows]
-        locked = (r["locked_tx"][rows] >= 0) & ~transmitting
-        take = np.zeros(len(rows), bool)
-        if self.config.capture:
-            take = locked & (10 * np.log10(p / np.where(locked, r["power_mw"][rows], 1.0))
-                             >= self.config.capture_threshold_db)
-        idle = ~transmitting & (~locked | take)
-        lock = idle & (sinr_db >= self.config.sync_threshold_db)
-        lost = idle & ~lock
-        busy = transmitting | (locked & ~take)
-        collided = lost & (interference > floor)
+        if self.compiled:
+            self._close_segments(rows, None)
+            interference, sinr_db, busy, lost, collided, take, lock = air_compiled.start(
+                rows, p, self._air_slots()[0], self._air_mw, r, self.noise_mw, floor, c.capture,
+                c.capture_threshold_db, c.sync_threshold_db)
+        else:
+            on_air = self._on_air(tx.near)  # the same transmissions for both sums: nothing starts or ends between
+            self._close_segments(rows, tx.near, on_air)
+            interference = self._signal_mw(rows, on_air=on_air)
+            sinr_db = 10 * np.log10(p / (self.noise_mw + interference))
+            transmitting = r["transmitting"][rows]
+            locked = (r["locked_tx"][rows] >= 0) & ~transmitting
+            take = np.zeros(len(rows), bool)
+            if c.capture:
+                take = locked & (10 * np.log10(p / np.where(locked, r["power_mw"][rows], 1.0))
+                                 >= c.capture_threshold_db)
+            idle = ~transmitting & (~locked | take)
+            lock = idle & (sinr_db >= c.sync_threshold_db)
+            lost = idle & ~lock
+            busy = transmitting | (locked & ~take)
+            collided = lost & (interference > floor)
         if self.ordered:
             fate = np.full(len(rows), "", object)
             fate[busy] = "busy"
@@ -447,6 +515,9 @@ class Medium:
             for name, which in (("busy", busy), ("collision", collided), ("noise", lost & ~collided)):
                 if which.any():
                     self.on_fates(tx.frame, rows[which], name)
+        if self.compiled:
+            air_compiled.lock(rows, lock, p, interference, tx.tx_id, self.env.now, tx.frame.psdu, floor, r)
+            return
         new = rows[lock]
         r["locked_tx"][new], r["power_mw"][new] = tx.tx_id, p[lock]
         r["last_s"][new] = r["start_s"][new] = self.env.now
@@ -458,6 +529,11 @@ class Medium:
         """Account for each locked row's bits since the last change of its interference (``near`` and
         ``on_air`` as for ``_signal_mw``)."""
         r, now = self.rows, self.env.now
+        if self.compiled:
+            slots, tx_ids = self._air_slots()
+            air_compiled.close_segments(rows, now, slots, tx_ids, self._air_mw, r, self.noise_mw,
+                                        INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+            return
         rows = rows[r["locked_tx"][rows] >= 0]
         if not len(rows):
             return
@@ -488,26 +564,33 @@ class Medium:
     def _end(self, tx: Transmission) -> None:
         r, rows = self.rows, tx.rows
         self._close_segments(rows, tx.near)  # with tx still among the signals, as the reference closes them
-        del self.active[tx.tx_id]
+        self._off_air(tx)
         self._air.remove(tx.tx_id)
         r["transmitting"][self.row_of[tx.frame.source]] = False
-        mine = rows[r["locked_tx"][rows] == tx.tx_id]
-        if not len(mine):
-            return
-        ok = self.errors.random(len(mine)) < np.exp(r["log_success"][mine])
-        power = r["power_mw"][mine]
-        sinr = np.where(r["min_sinr"][mine] < math.inf, r["min_sinr"][mine], power / self.noise_mw)
-        rssi_array = np.round(10 * np.log10(power)).astype(int)
-        sinr_array = 10 * np.log10(sinr)
-        fates = np.where(r["interfered"][mine], "collision", "noise")
-        r["locked_tx"][mine] = -1
+        if self.compiled:
+            mine, success, rssi_array, sinr_array, interfered = air_compiled.finish(rows, tx.tx_id, r, self.noise_mw)
+            if not len(mine):
+                return
+            ok = self.errors.random(len(mine)) < success
+        else:
+            mine = rows[r["locked_tx"][rows] == tx.tx_id]
+            if not len(mine):
+                return
+            ok = self.errors.random(len(mine)) < np.exp(r["log_success"][mine])
+            power = r["power_mw"][mine]
+            sinr = np.where(r["min_sinr"][mine] < math.inf, r["min_sinr"][mine], power / self.noise_mw)
+            rssi_array = np.round(10 * np.log10(power)).astype(int)
+            sinr_array = 10 * np.log10(sinr)
+            interfered = r["interfered"][mine]
+            r["locked_tx"][mine] = -1
         if self.ordered:
             rssi, sinr_db = rssi_array.tolist(), sinr_array.tolist()
             for k, row in enumerate(mine.tolist()):
                 if ok[k]:
                     self.on_frame(self._order[row], tx.frame, rssi[k], sinr_db[k])
                 else:
-                    self.on_fate(tx.frame, self._order[row], str(fates[k]), rssi[k], sinr_db[k])
+                    fate = "collision" if interfered[k] else "noise"
+                    self.on_fate(tx.frame, self._order[row], fate, rssi[k], sinr_db[k])
             return
         if self.on_frames is not None:
             if ok.any():
@@ -515,10 +598,9 @@ class Medium:
         else:
             for k in np.flatnonzero(ok).tolist():
                 self.on_frame(self._order[int(mine[k])], tx.frame, int(rssi_array[k]), float(sinr_array[k]))
-        for name in ("collision", "noise"):
-            which = mine[~ok & (fates == name)]
-            if len(which):
-                self.on_fates(tx.frame, which, name)
+        for name, which in (("collision", ~ok & interfered), ("noise", ~ok & ~interfered)):
+            if which.any():
+                self.on_fates(tx.frame, mine[which], name)
 
     def _report_lost(self, rows: np.ndarray, fate: str) -> None:
         """The receptions under way at ``rows`` end, lost (``fate``), each of its own frame."""

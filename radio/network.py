@@ -70,7 +70,7 @@ class RadioNetwork:
         self.medium.ordered = record  # every fate logged, in order; else counted in bulk
         self._bulk: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64)
                                              for fate in ("busy", "collision", "noise", "received", "host_drop")}
-        self._host_rows: tuple[np.ndarray, np.ndarray] | None = None
+        self._host_rows: tuple[np.ndarray, np.ndarray, bool] | None = None
 
         self.host = stream("radio/host")
         self.macs: dict[int, Mac] = {}
@@ -183,19 +183,25 @@ class RadioNetwork:
             for receiver, rssi, sinr in zip(ids, rssi_dbm.tolist(), sinr_db.tolist(), strict=True):
                 self._on_frame(receiver, frame, rssi, sinr)
             return
-        enabled, drop_prob = (flags[rows] for flags in self._host_flags())
-        dropped = ~enabled
-        drawing = enabled & (drop_prob > 0)
-        if drawing.any():  # one host draw per enabled receiver with drops, in order, as one by one
-            draws = self.host.random(int(drawing.sum()))
-            dropped[drawing] = draws < drop_prob[drawing]
-        delivered = ~dropped
-        for fate, which in (("host_drop", dropped), ("received", delivered)):
-            if which.any():
-                self._bulk[fate][rows[which]] += 1
-                self.fates[(frame.kind, fate)] += int(which.sum())
-        if not delivered.any():
-            return
+        enabled, drop_prob, every = self._host_flags()
+        if every:  # every node switched on and no host drops: each copy is received (a field's usual case)
+            delivered = np.ones(len(rows), bool)
+            self._bulk["received"][rows] += 1
+            self.fates[(frame.kind, "received")] += len(rows)
+        else:
+            enabled, drop_prob = enabled[rows], drop_prob[rows]
+            dropped = ~enabled
+            drawing = enabled & (drop_prob > 0)
+            if drawing.any():  # one host draw per enabled receiver with drops, in order, as one by one
+                draws = self.host.random(int(drawing.sum()))
+                dropped[drawing] = draws < drop_prob[drawing]
+            delivered = ~dropped
+            for fate, which in (("host_drop", dropped), ("received", delivered)):
+                if which.any():
+                    self._bulk[fate][rows[which]] += 1
+                    self.fates[(frame.kind, fate)] += int(which.sum())
+            if not delivered.any():
+                return
         on_receive, now = self.on_receive, self.env.now  # whoever set it last: always through it
         listeners = self.receive_listeners
         if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:
@@ -214,13 +220,14 @@ class RadioNetwork:
                 for listener in listeners:
                     listener(node, frame.payload, frame.source, float(rssi), now)
 
-    def _host_flags(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per medium row: whether the node is switched on, and its host's drop probability after reception
-        (kept until a node is added or switched)."""
+    def _host_flags(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Per medium row: whether the node is switched on, and its host's drop probability after reception;
+        and whether every node is on without drops (kept until a node is added or switched)."""
         if self._host_rows is None:
             ids = self.medium.node_ids().tolist()
-            self._host_rows = (np.array([self.enabled[i] for i in ids], bool),
-                               np.array([self.node_config[i].rx_host_drop_prob for i in ids], float))
+            enabled = np.array([self.enabled[i] for i in ids], bool)
+            drop_prob = np.array([self.node_config[i].rx_host_drop_prob for i in ids], float)
+            self._host_rows = (enabled, drop_prob, bool(enabled.all() and not drop_prob.any()))
         return self._host_rows
 
     def _on_frame(self, receiver: int, frame: Frame, rssi_dbm: float, sinr_db: float) -> None:

@@ -85,7 +85,7 @@ class World:
         self.inboxes: dict[int, list[RxFrame]] = {}
         self._population_of: list[Any] = []
         """Robot id -> the ``Population`` that ticks it (None: its own agent, frames into ``inboxes``)."""
-        self._delivery: tuple[list[Any], np.ndarray] | None = None
+        self._delivery: tuple[list[Any], np.ndarray, bool] | None = None
         """``_population_of`` as arrays for bulk delivery: the populations, and per robot id the index of its
         population (-1: its own agent; -2: dead); rebuilt when a robot is added, joins a population or dies."""
         self._control_written = np.zeros((0, 3))
@@ -168,7 +168,10 @@ class World:
                       t_s: float) -> None:
         """One broadcast's intact copies at ``nodes`` (radio node ids, in order) with their RSSI: ``_receive``
         for each, but a population's robots get theirs as one chunk of arrays."""
-        populations, member = self._delivery_rows()
+        populations, member, one = self._delivery_rows()
+        if one and nodes.max() < len(member):  # every copy to a robot, all of them in one population
+            populations[0].receive(nodes, payload, source, rssi_dbm, t_s)
+            return
         known = nodes < len(member)  # not a robot: a basestation
         group = np.full(len(nodes), -2)
         group[known] = member[nodes[known]]
@@ -179,7 +182,9 @@ class World:
             if mine.any():
                 population.receive(nodes[mine], payload, source, rssi_dbm[mine], t_s)
 
-    def _delivery_rows(self) -> tuple[list[Any], np.ndarray]:
+    def _delivery_rows(self) -> tuple[list[Any], np.ndarray, bool]:
+        """The populations, each robot's (its index there; -1: an agent of its own, -2: stopped), and
+        whether every robot is alive in one population."""
         if self._delivery is None:
             populations: list[Any] = []
             member = np.full(len(self.robots), -1)
@@ -190,7 +195,7 @@ class World:
                     if population not in populations:
                         populations.append(population)
                     member[robot.id] = populations.index(population)
-            self._delivery = (populations, member)
+            self._delivery = (populations, member, len(populations) == 1 and bool((member == 0).all()))
         return self._delivery
 
     def _robot_stopped(self, robot: Robot) -> None:

@@ -14,13 +14,16 @@ from testbed.rng import Streams
 
 def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: bool, seed: int = 3,
             unicast: bool = False, duration_s: float = 1.0, disabled: tuple[int, ...] = (),
-            grid_min_nodes: int | None = None):
+            grid_min_nodes: int | None = None, raw: list | None = None, probe=None):
     """``n`` nodes on a square, each sending 20-byte frames at random times, some to a neighbour.
 
     ``grid_min_nodes``: the positions come from a position table (as the world gives them) and, from this
-    many nodes, the array medium finds receivers with its cell grid."""
+    many nodes, the array medium finds receivers with its cell grid. ``raw``: gets every fate and frame the
+    medium hands over, with its floats unrounded. ``probe(env, net)``: a process run beside the traffic."""
     env = simpy.Environment()
     net = RadioNetwork(env, config, Streams(seed).get, record=record, medium=medium)
+    if raw is not None:
+        _keep_raw(net.medium, raw)
     rng = np.random.default_rng(seed)
     positions = np.column_stack([rng.uniform(0, area_m, (n, 2)), np.full(n, 0.05)])
     for i, p in enumerate(positions):
@@ -42,9 +45,33 @@ def traffic(medium: str, config: RadioConfig, n: int, area_m: float, record: boo
             destination = (i + 1) % n if unicast and i % 2 else BROADCAST
             net.send(i, bytes(20), destination)
     env.process(sender())
+    if probe is not None:
+        env.process(probe(env, net))
     env.run(duration_s + 0.1)
     fates = {i: dict(net.counters[i].fates) for i in range(n)}
     return net.messages, fates, received, dict(net.fates)
+
+
+def _keep_raw(medium, raw: list) -> None:
+    def wrap(name):
+        handed = getattr(medium, name)
+        if handed is None:
+            return
+
+        def kept(*args):
+            raw.append((name, env_now(), *(a.tobytes() if isinstance(a, np.ndarray) else a for a in args[1:]),
+                        args[0].frame_id))
+            handed(*args)
+        setattr(medium, name, kept)
+    env_now = lambda: medium.env.now  # noqa: E731
+    for name in ("on_fate", "on_fates", "on_frames"):
+        wrap(name)
+    handed_frame = medium.on_frame
+
+    def frame(receiver, f, rssi, sinr):
+        raw.append(("on_frame", medium.env.now, receiver, f.frame_id, rssi, sinr))
+        handed_frame(receiver, f, rssi, sinr)
+    medium.on_frame = frame
 
 
 def _switch_off(env, net, node, t_s):
@@ -75,23 +102,77 @@ def test_array_medium_gives_the_reference_fates(case):
     assert len(received) > 20 and "received" in kinds and kinds & {"noise", "collision"}
 
 
+CROWD = (RadioConfig(tx_power_dbm=-25.0), 300, 40.0, {"duration_s": 0.1})
+"""About twenty frames on the air at once, most of them hidden from each other (carrier sense reaches 1.5 m,
+the cutoff 19 m): signal sums of many terms, whose order shows in the last bits."""
+
+
+@pytest.mark.parametrize("record", [True, False])
+@pytest.mark.parametrize("case", [*sorted(set(CASES) - {"cc2420_curve"}), "crowd"])
+def test_the_compiled_air_gives_numpys_floats_bit_for_bit(case, record, monkeypatch):
+    """``radio.air_compiled`` (signal sums, SINR segments, BER, fates) against the medium's numpy path: every
+    fate and frame the medium hands over, its RSSI and its SINR unrounded, and every count."""
+    from radio import air_compiled
+
+    config, n, area, extra = CASES[case] if case != "crowd" else CROWD
+    runs = []
+    for compiled in (True, False):
+        monkeypatch.setattr(air_compiled, "enabled", compiled)
+        raw = []
+        runs.append((traffic("array", config, n, area, record=record, raw=raw, **extra), raw))
+    (compiled_run, compiled_raw), (numpy_run, numpy_raw) = runs
+    assert compiled_raw == numpy_raw and compiled_run == numpy_run
+    assert len(compiled_raw) > 50
+
+
+def test_the_compiled_channel_energy_is_numpys_bit_for_bit():
+    """Carrier sense's energy at every node, every 0.2 ms of the crowd, compiled and through the numpy path
+    (the same medium, so the same frames on the air): a sum's order would not show in the fates."""
+    config, n, area, extra = CROWD
+    compared = []
+
+    def probe(env, net):
+        medium = net.medium
+        assert medium.compiled
+        while True:
+            yield env.timeout(2e-4)
+            compiled = [medium.energy_dbm(i) for i in range(n)]
+            medium.compiled = False
+            compared.append((compiled, [medium.energy_dbm(i) for i in range(n)], len(medium.active)))
+            medium.compiled = True
+    traffic("array", config, n, area, record=False, probe=probe, **extra)
+    assert all(compiled == numpy for compiled, numpy, _ in compared)
+    assert max(on_air for _, _, on_air in compared) >= 10
+
+
+def test_the_compiled_air_runs_where_it_gives_numpys_floats():
+    from radio import air_compiled
+
+    env = simpy.Environment()
+    assert air_compiled.equals_numpy()  # numpy's exp, log10 and log1p are the C library's on this machine
+    assert RadioNetwork(env, RadioConfig(), Streams(1).get).medium.compiled
+    assert not RadioNetwork(env, RadioConfig(error_model="cc2420"), Streams(1).get).medium.compiled
+
+
 @pytest.mark.parametrize("case", ["spread_low_power_fading_boards", "capture", "table_storm", "unicast_acks"])
 def test_the_cell_grid_finds_the_receivers_the_scan_finds(case, monkeypatch):
     """With the grid, signal sums that visit only the transmissions near (from 1 on the air), and links kept
     per sender around it (from 1 node)."""
     monkeypatch.setattr("radio.medium.AIR_NEAR_MIN", 1)
     monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)
+    monkeypatch.setattr("radio.air_compiled.enabled", False)  # AirNear serves the numpy path only
     config, n, area, extra = CASES[case]
     reference = traffic("reference", config, n, area, record=True, grid_min_nodes=1, **extra)
     array = traffic("array", config, n, area, record=True, grid_min_nodes=1, **extra)
     assert array == reference
 
 
-@pytest.mark.parametrize("air_near_min", [1, 10**9])
-def test_the_cell_grid_on_a_field_where_each_frame_reaches_a_few(air_near_min, monkeypatch):
+@pytest.mark.parametrize(("air_near_min", "compiled"), [(1, False), (10**9, False), (10**9, True)])
+def test_the_cell_grid_on_a_field_where_each_frame_reaches_a_few(air_near_min, compiled, monkeypatch):
     """600 nodes at -25 dBm on 120 x 120 m: the cutoff range (19 m) is a small part of the field; the
-    signal sums visit the transmissions near, or all of them."""
+    signal sums visit the transmissions near, or all of them, or run compiled."""
     monkeypatch.setattr("radio.medium.AIR_NEAR_MIN", air_near_min)
+    monkeypatch.setattr("radio.air_compiled.enabled", compiled)
     monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)
     config = RadioConfig(tx_power_dbm=-25.0)
     reference = traffic("reference", config, 600, 120.0, record=True, duration_s=0.2, grid_min_nodes=1)

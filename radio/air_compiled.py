@@ -1,0 +1,275 @@
+"""The medium's signal sums and SINR segments (``radio.medium.Medium``), compiled.
+
+On the 10,000-robot field about fifty transmissions are on the air at once,
+and every start and end of one asks, at each of its fifty-odd receivers, the
+sum of the signals there, closes that receiver's SINR segment and adds the
+segment's bits to its log of success (annex E's fifteen exponentials each).
+In numpy that is a Python loop over the transmissions on the air and some
+thirty small array calls per event, about half of the field's wall time.
+These loops do the same arithmetic on the medium's on-air matrix (a row of
+the received powers at each node, a column per transmission on the air,
+``Medium._air_mw``):
+
+- a signal sum adds the transmissions in the order they started, as
+  ``Medium._signal_mw`` does; it visits every transmission on the air rather
+  than those ``AirNear`` finds near, which adds exact zeros (a transmission
+  that cannot reach a receiver has 0.0 there, and x + 0.0 is x);
+- annex E's BER is ``phy.oqpsk_ber``'s: each term (-1)^k C(16,k) times
+  ``exp``, the fifteen terms summed in numpy's pairwise order (eight partial
+  sums of one term, added pairwise, then the last seven one by one), 0 from
+  ``phy.BER_ZERO_SINR`` on, clipped to [0, 0.5]; then ``log1p``;
+- every decibel is ``10 * log10``, and RSSI numpy's ``round`` (half to even).
+
+numpy evaluates ``exp``, ``log10`` and ``log1p`` of float64 with the C
+library's functions on this machine's SIMD level (AVX2), and so does the
+compiled code; on a CPU where numpy has its own AVX-512 versions the floats
+could differ in the last bit. So ``equals_numpy`` compares the two on a fixed
+sample before the medium uses the kernels, and the medium keeps numpy's path
+where they differ: the same bytes on any machine. Tested against the numpy
+path bit for bit (``tests/test_radio_medium.py``). Only the annex-E error
+model runs here; ``cc2420`` (TOSSIM's curve) keeps numpy's path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from radio import phy
+
+enabled = True
+"""Whether new mediums run these kernels (where ``equals_numpy``); benchmarks turn it off."""
+
+COEFFICIENTS = phy._SIGN * phy._BINOM
+"""(-1)^k C(16, k), k = 2..16, as ``phy._annex_e_ber`` multiplies them."""
+RATES = 1.0 / phy._K - 1.0
+"""1/k - 1, k = 2..16, as ``phy._annex_e_ber`` computes them."""
+
+_compiled = False
+_equal: bool | None = None
+
+
+def _log_success(sinr: float, bits: float, coefficients: np.ndarray, rates: np.ndarray,
+                 zero_sinr: float) -> float:
+    """``Medium._log_success`` (annex E) for one segment."""
+    g = max(sinr, 0.0)
+    ber = 0.0
+    if not g >= zero_sinr:
+        scaled = 20.0 * g
+        terms = np.empty(15)
+        for k in range(15):
+            terms[k] = coefficients[k] * math.exp(scaled * rates[k])
+        total = ((terms[0] + terms[1]) + (terms[2] + terms[3])) + ((terms[4] + terms[5]) + (terms[6] + terms[7]))
+        for k in range(8, 15):
+            total += terms[k]
+        ber = min(max(((8.0 / 15.0) * (1.0 / 16.0)) * total, 0.0), 0.5)
+    if ber >= 1.0:
+        return -math.inf
+    return bits * math.log1p(-ber)
+
+
+def _sums(rows: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray, locked_tx: np.ndarray,
+          exclude_locked: bool) -> np.ndarray:
+    total = np.zeros(len(rows))
+    for k in range(len(rows)):
+        row = rows[k]
+        mine = locked_tx[row] if exclude_locked else -2
+        signals = 0.0
+        for q in range(len(slots)):
+            if tx_ids[q] != mine:
+                signals += air_mw[row, slots[q]]
+        total[k] = signals
+    return total
+
+
+def _energy_mw(row: int, slots: np.ndarray, air_mw: np.ndarray) -> float:
+    signals = 0.0
+    for q in range(len(slots)):
+        signals += air_mw[row, slots[q]]
+    return signals
+
+
+def _close(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+           locked_tx: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
+           interfered: np.ndarray, min_sinr: np.ndarray, log_success: np.ndarray, noise_mw: float,
+           floor_mw: float, preamble_s: float, bit_s: float, coefficients: np.ndarray, rates: np.ndarray,
+           zero_sinr: float) -> None:
+    for k in range(len(rows)):
+        row = rows[k]
+        mine = locked_tx[row]
+        if mine < 0:
+            continue
+        start = max(last_s[row], start_s[row] + preamble_s)
+        if now > start:
+            signals = 0.0
+            for q in range(len(slots)):
+                if tx_ids[q] != mine:
+                    signals += air_mw[row, slots[q]]
+            if signals > floor_mw:
+                interfered[row] = True
+            sinr = power_mw[row] / (noise_mw + signals)
+            min_sinr[row] = min(min_sinr[row], sinr)
+            log_success[row] += _log_success(sinr, (now - start) / bit_s, coefficients, rates, zero_sinr)
+        last_s[row] = max(last_s[row], now)
+
+
+def _start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, air_mw: np.ndarray, transmitting: np.ndarray,
+           locked_tx: np.ndarray, locked_power_mw: np.ndarray, noise_mw: float, floor_mw: float, capture: bool,
+           capture_db: float, sync_db: float) -> tuple:
+    n = len(rows)
+    interference, sinr_db = np.empty(n), np.empty(n)
+    busy, lost, collided = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    take, lock = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    for k in range(n):
+        row = rows[k]
+        signals = 0.0
+        for q in range(len(slots)):
+            signals += air_mw[row, slots[q]]
+        interference[k] = signals
+        sinr_db[k] = 10 * math.log10(p_mw[k] / (noise_mw + signals))
+        sending = transmitting[row]
+        locked = locked_tx[row] >= 0 and not sending
+        take[k] = capture and locked and 10 * math.log10(p_mw[k] / locked_power_mw[row]) >= capture_db
+        idle = not sending and (not locked or take[k])
+        lock[k] = idle and sinr_db[k] >= sync_db
+        lost[k] = idle and not lock[k]
+        busy[k] = sending or (locked and not take[k])
+        collided[k] = lost[k] and signals > floor_mw
+    return interference, sinr_db, busy, lost, collided, take, lock
+
+
+def _lock(rows: np.ndarray, lock: np.ndarray, p_mw: np.ndarray, interference: np.ndarray, tx_id: int, now: float,
+          psdu: int, floor_mw: float, locked_tx: np.ndarray, power_mw: np.ndarray, last_s: np.ndarray,
+          start_s: np.ndarray, psdus: np.ndarray, log_success: np.ndarray, interfered: np.ndarray,
+          min_sinr: np.ndarray) -> None:
+    for k in range(len(rows)):
+        if lock[k]:
+            row = rows[k]
+            locked_tx[row], power_mw[row] = tx_id, p_mw[k]
+            last_s[row] = start_s[row] = now
+            psdus[row], log_success[row] = psdu, 0.0
+            interfered[row], min_sinr[row] = interference[k] > floor_mw, math.inf
+
+
+def _finish(rows: np.ndarray, tx_id: int, locked_tx: np.ndarray, power_mw: np.ndarray, min_sinr: np.ndarray,
+            log_success: np.ndarray, interfered: np.ndarray, noise_mw: float) -> tuple:
+    """The rows locked onto ``tx_id`` (now unlocked), the probability each receives it, RSSI, SINR (dB) and
+    whether interference lifted its floor."""
+    n = 0
+    mine = np.empty(len(rows), np.int64)
+    for k in range(len(rows)):
+        if locked_tx[rows[k]] == tx_id:
+            mine[n] = rows[k]
+            n += 1
+    mine = mine[:n]
+    success, sinr_db = np.empty(n), np.empty(n)
+    rssi_db, hit = np.empty(n), np.empty(n, np.bool_)
+    for k in range(n):
+        row = mine[k]
+        success[k] = math.exp(log_success[row])
+        power = power_mw[row]
+        sinr = min_sinr[row] if min_sinr[row] < math.inf else power / noise_mw
+        rssi_db[k] = 10 * math.log10(power)
+        sinr_db[k] = 10 * math.log10(sinr)
+        hit[k] = interfered[row]
+        locked_tx[row] = -1
+    return mine, success, np.rint(rssi_db).astype(np.int64), sinr_db, hit
+
+
+def _compile() -> None:
+    global _log_success, _sums, _energy_mw, _close, _start, _lock, _finish, _sample, _compiled
+    from numba import njit
+
+    _log_success = njit(cache=True)(_log_success)
+    _sums, _energy_mw, _close = (njit(cache=True)(f) for f in (_sums, _energy_mw, _close))
+    _start, _lock, _finish, _sample = (njit(cache=True)(f) for f in (_start, _lock, _finish, _sample))
+    _compiled = True
+
+
+def signal_sums_mw(rows: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+                   locked_tx: np.ndarray, exclude_locked: bool) -> np.ndarray:
+    """``Medium._signal_mw``: at each of ``rows``, the signals of the transmissions in ``slots`` (their columns
+    of ``air_mw``, in start order; ``tx_ids`` theirs), optionally not the one the row is locked onto."""
+    if not _compiled:
+        _compile()
+    return _sums(rows, slots, tx_ids, air_mw, locked_tx, exclude_locked)
+
+
+def energy_mw(row: int, slots: np.ndarray, air_mw: np.ndarray) -> float:
+    """The signals heard at ``row``, summed in start order (``Medium.energy_dbm`` without the noise)."""
+    if not _compiled:
+        _compile()
+    return _energy_mw(row, slots, air_mw)
+
+
+def close_segments(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+                   state: dict[str, np.ndarray], noise_mw: float, floor_mw: float) -> None:
+    """``Medium._close_segments`` (annex E) on the medium's row ``state``, in place."""
+    if not _compiled:
+        _compile()
+    _close(rows, now, slots, tx_ids, air_mw, state["locked_tx"], state["last_s"], state["start_s"],
+           state["power_mw"], state["interfered"], state["min_sinr"], state["log_success"], noise_mw, floor_mw,
+           phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
+
+
+def start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, air_mw: np.ndarray, state: dict[str, np.ndarray],
+          noise_mw: float, floor_mw: float, capture: bool, capture_db: float, sync_db: float) -> tuple:
+    """A transmission reaches ``rows`` (powers ``p_mw``): the interference and SINR (dB) at each, and which
+    are busy, lost, lost in a collision, taken from another frame (capture) and locked onto it."""
+    if not _compiled:
+        _compile()
+    return _start(rows, p_mw, slots, air_mw, state["transmitting"], state["locked_tx"], state["power_mw"],
+                  noise_mw, floor_mw, capture, capture_db, sync_db)
+
+
+def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np.ndarray, tx_id: int, now: float,
+         psdu: int, floor_mw: float, state: dict[str, np.ndarray]) -> None:
+    """The ``which`` of ``rows`` lock onto transmission ``tx_id``."""
+    if not _compiled:
+        _compile()
+    _lock(rows, which, p_mw, interference, tx_id, now, psdu, floor_mw, state["locked_tx"], state["power_mw"],
+          state["last_s"], state["start_s"], state["psdu"], state["log_success"], state["interfered"],
+          state["min_sinr"])
+
+
+def finish(rows: np.ndarray, tx_id: int, state: dict[str, np.ndarray], noise_mw: float) -> tuple:
+    """Transmission ``tx_id`` ends at ``rows``: see ``_finish``."""
+    if not _compiled:
+        _compile()
+    return _finish(rows, tx_id, state["locked_tx"], state["power_mw"], state["min_sinr"], state["log_success"],
+                   state["interfered"], noise_mw)
+
+
+def _sample(sinr: np.ndarray, bits: np.ndarray, coefficients: np.ndarray, rates: np.ndarray,
+            zero_sinr: float) -> tuple:
+    n = len(sinr)
+    log_success, success, decibels = np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        log_success[k] = _log_success(sinr[k], bits[k], coefficients, rates, zero_sinr)
+        success[k] = math.exp(log_success[k])
+        decibels[k] = 10 * math.log10(sinr[k])
+    return log_success, success, decibels
+
+
+def equals_numpy() -> bool:
+    """Whether the kernels' ``exp``, ``log10``, ``log1p`` and BER give numpy's floats on this machine (checked
+    once, on SINRs from -30 to 25 dB, annex E's zero and the floats next to it)."""
+    global _equal
+    if _equal is None:
+        if not _compiled:
+            _compile()
+        sinr = np.concatenate([10 ** (np.linspace(-30.0, 25.0, 4001) / 10),
+                               np.nextafter(phy.BER_ZERO_SINR, [-np.inf, np.inf]), [phy.BER_ZERO_SINR]])
+        bits = np.linspace(1.0, 1016.0, len(sinr))
+        ber = phy.oqpsk_ber(sinr)
+        log_success = np.where(ber >= 1, -math.inf, bits * np.log1p(-ber))
+        compiled = _sample(sinr, bits, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
+        numpy = (log_success, np.exp(log_success), 10 * np.log10(sinr))
+        _equal = all(a.tobytes() == b.tobytes() for a, b in zip(compiled, numpy, strict=True))
+    return _equal
+
+
+def warm() -> None:
+    """Compile, or load from the cache, now rather than at the first transmission."""
+    equals_numpy()
