@@ -44,8 +44,8 @@ the radio's work grows with N. Its runs report the receivers per beacon
 they saw. Its rate in the last line is from the start, where the first
 second draws every sender's link shadowing; one more run gives the steady
 state (1 s after 1.2 s), and three more undo the cell grid, the
-near-transmission signal sums and the compiled range query in that steady
-state.
+compiled signal sums and segments (``radio/air_compiled.py``) and the
+compiled range query in that steady state.
 
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
                              [--field N] [--field-duration S] [--table N]
@@ -67,7 +67,7 @@ import time
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import medium, range_query_compiled  # noqa: E402
+from radio import air_compiled, medium, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -111,7 +111,8 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
     return world, population, network
 
 
-UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near", "compiled", "compiled_range")
+UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near", "compiled", "compiled_range",
+        "compiled_air")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
@@ -122,8 +123,10 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     start = time.perf_counter()
     raycast_compiled.enabled = "compiled" not in undo
     range_query_compiled.enabled = "compiled_range" not in undo
-    if range_query_compiled.enabled and radio:
+    air_compiled.enabled = "compiled_air" not in undo
+    if radio:
         range_query_compiled.warm()
+        air_compiled.warm()
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
         raycast_compiled.warm()
         drive_compiled.warm()
@@ -282,7 +285,7 @@ def main() -> None:
     # second's link draws differ between the grid (links kept within range plus a margin) and the scan.
     steady = subprocess_one(args.field, "population", True, 1.0, field=True, warm_s=1.2)
     print(f"  field, steady state (1 s after 1.2 s, once every sender has drawn its links): rtf {steady['rtf']:.3f}")
-    for undo in ("cell_grid", "air_near", "compiled_range"):
+    for undo in ("cell_grid", "compiled_air", "compiled_range"):
         off = subprocess_one(args.field, "population", True, 1.0, (undo,), field=True, warm_s=1.2)
         print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {steady['rtf'] / off['rtf']:.2f}")
