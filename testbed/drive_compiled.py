@@ -70,17 +70,94 @@ def _joint(state: np.ndarray, rows: np.ndarray, angle_col: int, wheels: np.ndarr
     return k
 
 
+def _split(x: float) -> tuple[float, float]:
+    t = x * 134217729.0  # Veltkamp: 2^27 + 1
+    high = t - (t - x)
+    return high, x - high
+
+
+def _product(x: float, y: float) -> tuple[float, float]:
+    """x * y and its rounding error, exactly (Dekker's mul12)."""
+    xh, xl = _split(x)
+    yh, yl = _split(y)
+    p, q = xh * yh, xh * yl + xl * yh
+    z = p + q
+    return z, p - z + q + xl * yl
+
+
+def _fast_sum(a: float, b: float) -> tuple[float, float]:
+    x = a + b
+    z = x - a
+    return x, (a - (x - z)) + (b - z)
+
+
+def _norm(a: float, b: float, largest: float) -> float:
+    _, exponent = math.frexp(largest)
+    scale = math.ldexp(1.0, -exponent)
+    total, low_products, low_sums = 1.0, 0.0, 0.0
+    for x in (a * scale, b * scale):
+        high, low = _product(x, x)
+        total, rest = _fast_sum(total, high)
+        low_products += low
+        low_sums += rest
+    h = math.sqrt(total - 1.0 + (low_products + low_sums))
+    high, low = _product(-h, h)
+    total, rest = _fast_sum(total, high)
+    low_products += low
+    low_sums += rest
+    h += (total - 1.0 + (low_products + low_sums)) / (2.0 * h)
+    return h / scale
+
+
+def _python_hypot(x: float, y: float) -> float:
+    """CPython's ``math.hypot`` of two coordinates (``vector_norm`` in ``Modules/mathmodule.c``: squares
+    summed with their rounding errors kept, then one differential correction), which differs from the C
+    library's ``hypot`` (numpy's) in the last bit for about 0.6 % of pairs."""
+    a, b = abs(x), abs(y)
+    largest = 0.0
+    if a > largest:
+        largest = a
+    if b > largest:
+        largest = b
+    if math.isinf(a) or math.isinf(b):
+        return math.inf
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    if largest == 0.0:
+        return largest
+    if math.frexp(largest)[1] < -1023:  # subnormal: scaled up first, as CPython does
+        tiny = 2.2250738585072014e-308
+        return tiny * _norm(a / tiny, b / tiny, largest / tiny)
+    return _norm(a, b, largest)
+
+
+def _odometer(state: np.ndarray, rows: np.ndarray, velocity_col: int, odometer: np.ndarray, dt: float) -> None:
+    for i in range(rows.shape[0]):
+        odometer[i] += _python_hypot(state[rows[i], velocity_col], state[rows[i], velocity_col + 1]) * dt
+
+
+def _hypots(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    out = np.empty(len(x))
+    for i in range(len(x)):
+        out[i] = _python_hypot(x[i], y[i])
+    return out
+
+
 use_for = raycast_compiled.use_for
 """Whether a world of this many robots steps compiled."""
 
 
 def _compile() -> None:
-    global _commanded, _step, _joint, _compiled
+    global _commanded, _step, _joint, _split, _product, _fast_sum, _norm, _python_hypot, _odometer, _hypots
+    global _compiled
     from numba import njit
 
     _commanded = njit(cache=True)(_commanded)  # first: the steps call it by its global name
     _step = njit(cache=True)(_step)
     _joint = njit(cache=True)(_joint)
+    _split, _product, _fast_sum, _norm = (njit(cache=True)(f) for f in (_split, _product, _fast_sum, _norm))
+    _python_hypot = njit(cache=True)(_python_hypot)
+    _odometer, _hypots = njit(cache=True)(_odometer), njit(cache=True)(_hypots)
     _compiled = True
 
 
@@ -93,6 +170,7 @@ def warm() -> None:
           one, one, one, 0.01, np.zeros((1, 3)), 0, 2, np.zeros((1, 2)), np.zeros(1))
     _joint(np.zeros((1, 8)), np.zeros(1, np.int64), 0, np.zeros((1, 2)), np.ones(1, bool), one, one,
            np.full((1, 3), np.nan), np.zeros(1, np.int64), np.zeros((1, 2)), 0.01)
+    hypot_is_pythons()
 
 
 def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int], drives, dt_s: float,
@@ -117,3 +195,31 @@ def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, writ
     a = drives.arrays()
     return _joint(state, rows, angle_col, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, written, changed,
                   a.wheel_angle_rad, dt_s)
+
+
+def add_distances(state: np.ndarray, rows: np.ndarray, velocity_col: int, odometer: np.ndarray, dt_s: float) -> None:
+    """The joint drive's odometer (``World._drive_each``): each robot's speed in ``state`` times the step,
+    added in place, the speed by Python's ``math.hypot`` (``_python_hypot``), as the Python loop adds it."""
+    if not _compiled:
+        _compile()
+    _odometer(state, rows, velocity_col, odometer, dt_s)
+
+
+_hypot_checked: bool | None = None
+
+
+def hypot_is_pythons() -> bool:
+    """Whether ``_python_hypot`` gives ``math.hypot``'s floats on this interpreter (checked once, on 60,000
+    pairs from 1e-300 to 1e300, zeros, subnormals and infinities); if not, the odometer stays in Python."""
+    global _hypot_checked
+    if _hypot_checked is None:
+        if not _compiled:
+            _compile()
+        rng = np.random.default_rng(19)
+        x = np.concatenate([rng.normal(0.0, 1.0, 20000), rng.normal(0.0, 0.1, 20000),
+                            10.0 ** rng.uniform(-300, 300, 20000), [0.0, -0.0, 5e-324, 0.0, math.inf, 3.0]])
+        y = np.concatenate([rng.normal(0.0, 1.0, 20000), rng.normal(0.0, 0.1, 20000),
+                            10.0 ** rng.uniform(-300, 300, 20000), [0.0, 1e-310, 0.0, -2.0, 1.0, -math.inf]])
+        python = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+        _hypot_checked = _hypots(x, y).tobytes() == python.tobytes()
+    return _hypot_checked

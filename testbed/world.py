@@ -356,8 +356,11 @@ class World:
             control.angular_velocity = angular
         self.space.step(dt)
         self.physics_steps += 1
-        bodies.current(self.physics_steps)
-        self.odometer_m[:] += [math.hypot(vx, vy) * dt for vx, vy in bodies.velocities().tolist()]
+        state = bodies.current(self.physics_steps)
+        if drive_compiled.hypot_is_pythons():
+            drive_compiled.add_distances(state, bodies.rows, bodies.motion_cols[1], self.odometer_m, dt)
+        else:
+            self.odometer_m[:] += [math.hypot(vx, vy) * dt for vx, vy in bodies.velocities().tolist()]
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(phase_s)

@@ -114,6 +114,7 @@ def test_physics_step_equals_the_reference_step_bit_for_bit(monkeypatch, batch_f
             r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))  # pushing, turning, colliding
         world.robots[3].stop()
     batched, reference = worlds
+    odometer = np.zeros(len(reference.robots))
     for until, spin in ((0.8, None), (1.4, 1.5), (2.0, 2.5)):  # then turns on the spot at two rates: only the
         if spin is not None:                                      # angular velocity changes between them
             for world in worlds:
@@ -123,10 +124,14 @@ def test_physics_step_equals_the_reference_step_bit_for_bit(monkeypatch, batch_f
         batched.run(until)
         for _ in range(batched.physics_steps - steps):
             per_robot_reference_step(reference)
+            odometer += [math.hypot(*r.body.velocity) * reference.physics_dt_s for r in reference.robots]
     assert batched.physics_steps >= 199
     for a, b in zip(batched.robots, reference.robots, strict=True):
         assert (a.body.position.x, a.body.position.y, a.body.angle) == (b.body.position.x, b.body.position.y,
                                                                         b.body.angle)
+    if batch_from:  # robot by robot, the odometer adds Python's math.hypot of the speed after each step
+        assert drive_compiled.hypot_is_pythons()  # so compiled: drive_compiled.add_distances
+        assert batched.odometer_m.tobytes() == odometer.tobytes()
     assert sum(r.counters.robot_collisions for r in batched.robots) > 0
 
 
