@@ -11,9 +11,9 @@
    would allow. A lossy radio makes runs longer in simulated time (robots
    wait for fixes), not slower per simulated second. The runs start after
    numba's compiled kernels are loaded (once per process, printed); one
-   more run with the compiled IR queries and readings off
-   (``testbed.segment_query_compiled.enabled``, ``testbed.proximity_compiled.enabled``)
-   gives their ratio.
+   more run with the compiled IR queries, IR readings and floor readings off
+   (``testbed.segment_query_compiled.enabled``, ``testbed.proximity_compiled.enabled``,
+   ``testbed.floor_compiled.enabled``) gives their ratio.
 2. The protocol of runs/experiments/lamp.toml (800 runs) through the batch
    runner with ``--jobs`` processes: ``--subset`` runs spread over the whole
    grid (``subset / 8`` replicates of each combination and scheme),
@@ -93,11 +93,12 @@ def main() -> None:
     parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
     args = parser.parse_args()
     # imported here, not at the top: ``in_tree`` imports this module in older checkouts, which may lack them
-    from testbed import drive_compiled, proximity_compiled, segment_query_compiled
+    from radio import air_compiled, range_query_compiled
+    from testbed import drive_compiled, floor_compiled, proximity_compiled, segment_query_compiled
     start = time.perf_counter()
-    segment_query_compiled.warm()  # numba and the compiled kernels, once per process: not in the rates
-    proximity_compiled.warm()
-    drive_compiled.warm()
+    for kernel in (segment_query_compiled, proximity_compiled, floor_compiled, drive_compiled, air_compiled,
+                   range_query_compiled):
+        kernel.warm()  # numba and the compiled kernels, once per process: not in the rates
     print(f"compiled kernels loaded in {time.perf_counter() - start:.2f} s (once per process)")
     sim_a, wall_a, status_a, layers = one_run("analytic")
     sim_i, wall_i, status_i, _ = one_run("image")
@@ -114,11 +115,11 @@ def main() -> None:
           f"rtf {rtf_g:.0f} ({status_g})")
     print(f"analytic / image speed ratio: {rtf_a / rtf_i:.1f}; e-puck / generic: rtf {rtf_a / rtf_g:.2f}, "
           f"wall per run {wall_a / wall_g:.2f}")
-    segment_query_compiled.enabled = proximity_compiled.enabled = False
+    segment_query_compiled.enabled = proximity_compiled.enabled = floor_compiled.enabled = False
     sim_p, wall_p, _, _ = one_run("analytic")
-    segment_query_compiled.enabled = proximity_compiled.enabled = True
-    print(f"one run, e-puck profile, IR sweeps by pymunk's queries and readings by np.interp (both compiled "
-          f"paths off): rtf "
+    segment_query_compiled.enabled = proximity_compiled.enabled = floor_compiled.enabled = True
+    print(f"one run, e-puck profile, IR sweeps by pymunk's queries, readings by np.interp, floor in Python (the "
+          f"compiled sensing paths off): rtf "
           f"{sim_p / wall_p:.0f}; compiled / pymunk {rtf_a / (sim_p / wall_p):.2f}"
           + ("" if sim_p == sim_a else " (NOT the same run: the simulated times differ)"))
     ran, wall, total = protocol_wall_s(args.subset, args.full, args.jobs)

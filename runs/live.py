@@ -58,6 +58,7 @@ from agents.wire import (
     image_attachment,
     platform_to_dict,
 )
+from radio import air_compiled
 from runs.results import write_json
 from runs.runner import assemble, execute, prepare, save_run
 from runs.scenarios.base import AGENT_FACTORY
@@ -65,7 +66,7 @@ from runs.view.live_source import LiveSource
 from runs.view.replay import RADIO_LINE_S, RADIO_LINES_MAX
 from runs.view.scene import arena_json, scene_of, world_state
 from runs.view.server import ViewServer
-from testbed import drive_compiled, proximity_compiled, segment_query_compiled
+from testbed import drive_compiled, floor_compiled, proximity_compiled, segment_query_compiled
 from testbed.tracking import FRAME_LISTENERS
 from testbed.world import WORLD_LISTENERS
 from tracker.swistrack import SwisTrackServer
@@ -573,7 +574,7 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     ``view_port``: also serve a page that follows the run (``runs.view``) on loopback, 0 for any free port."""
 
     connect = listen
-    for kernel in (segment_query_compiled, proximity_compiled, drive_compiled):
+    for kernel in (segment_query_compiled, proximity_compiled, floor_compiled, drive_compiled, air_compiled):
         kernel.warm()  # numba's first load (or compile) here, not in the first tick's exchange
     hub = LiveHub(listen, session_id=session_id, deadline_s=deadline_s, startup_timeout_s=startup_timeout_s,
                   user=user, password=password, config_file=config_file, mode=mode, factor=factor)

@@ -27,3 +27,28 @@ class Streams:
         if name not in self._cache:
             self._cache[name] = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=self.key(name)))
         return self._cache[name]
+
+
+class NormalDraws:
+    """Standard normal draws from a generator that nothing else draws from, taken from blocks drawn ahead.
+
+    numpy's ``standard_normal(n)`` fills its n values one after another from the stream (the ziggurat keeps
+    nothing between values), so k values and then m values taken from a block are the floats
+    ``standard_normal(k)`` and then ``standard_normal(m)`` would give (tested). A robot's sensors draw a
+    few values every tick, where the call cost 2 us and a slice of the block costs 0.8 us. The generator
+    ends a run further along its stream than the draws used: nothing reads it after them."""
+
+    BLOCK = 512
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self._block = np.zeros(0)
+        self._at = 0
+
+    def take(self, n: int) -> np.ndarray:
+        at = self._at
+        if at + n > len(self._block):
+            self._block = np.concatenate([self._block[at:], self.rng.standard_normal(max(self.BLOCK, n))])
+            at = 0
+        self._at = at + n
+        return self._block[at:at + n]

@@ -70,10 +70,11 @@ class Robot:
         return bool(self.leds and any(self.leds))
 
     def observe(self, t_s: float, tick: int, rx: tuple[RxFrame, ...] = ()) -> Observation:
-        x, y, heading = self.pose
         if self.ray_scene is None:
+            x, y, heading = self.pose
             distances = self.proximity.distances_m(self.space, self.body, self.query_filter)
-        else:
+        else:  # the pose from the world's one read per physics step, which the sweep reads too
+            x, y, heading = self.ray_scene.pose(self)
             distances = self.ray_scene.distances_m(self)
         return Observation(
             t_s=t_s, tick=tick,

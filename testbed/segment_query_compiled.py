@@ -191,6 +191,13 @@ class RayScene:
                           proximity.range_m, self._radii, self._segments)
         return proximity.distances_m(robot.space, robot.body, robot.query_filter)
 
+    def pose(self, robot: Any) -> tuple[float, float, float]:
+        """``robot.pose`` (x, y, heading in [-pi, pi]) from the world's one read per physics step: the same
+        floats, without pymunk's two attribute calls."""
+        _, centres, headings = self._body_state()
+        x, y = centres[robot.id].tolist()
+        return x, y, math.remainder(headings[robot.id], math.tau)
+
     def moved(self) -> None:
         """A body moved outside a physics step: read the centres again."""
         self._bodies = (-1, *self._bodies[1:])

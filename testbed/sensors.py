@@ -26,14 +26,16 @@ import math
 import numpy as np
 import pymunk
 
-from testbed import proximity_compiled
+from testbed import floor_compiled, proximity_compiled
 from testbed.arena import Arena
 from testbed.platforms import Platform
+from testbed.rng import NormalDraws
 
 
 class ProximitySensors:
     def __init__(self, platform: Platform, rng: np.random.Generator, noise: bool = True) -> None:
         self.platform, self.rng, self.noise = platform, rng, noise
+        self.draws = NormalDraws(rng)
         self.range_m = platform.proximity_table[-1][0]
         self.offsets = platform.proximity_positions_m
         self.angles = platform.spec.proximity_angles_rad
@@ -74,30 +76,40 @@ class ProximitySensors:
         """The platform's table at each distance, with relative noise (``proximity_compiled``: the same floats
         in one compiled loop, for one robot's few sensors)."""
         if proximity_compiled.enabled and len(distances_m) == len(self._no_draws):
-            draws = self.rng.standard_normal(len(distances_m)) if self.noise else self._no_draws
+            draws = self.draws.take(len(distances_m)) if self.noise else self._no_draws
             return proximity_compiled.readings(distances_m, self.range_m, self.table_columns, draws, self.noise)
         d = np.minimum(distances_m, self.range_m)
         value = self.platform.proximity_reading(d)
         if self.noise:
-            value = value * (1.0 + self.platform.proximity_noise(d) * self.rng.standard_normal(len(d)))
+            value = value * (1.0 + self.platform.proximity_noise(d) * self.draws.take(len(d)))
         return value
 
 
 class FloorSensors:
     def __init__(self, platform: Platform, rng: np.random.Generator, noise: bool = True) -> None:
         self.platform, self.rng, self.noise = platform, rng, noise
+        self.draws = NormalDraws(rng)
         self.offsets = [(float(ox), float(oy)) for ox, oy in platform.floor_positions_m]
+        self.offsets_array = np.array(self.offsets, float).reshape(-1, 2)
+        self._no_draws = np.zeros(len(self.offsets))
 
     def readings(self, arena: Arena, x: float, y: float, heading: float) -> list[float]:
-        """In plain floats, one point at a time (the same IEEE operations as the population's arrays)."""
+        """In plain floats, one point at a time (the same IEEE operations as the population's arrays;
+        ``floor_compiled``: the same floats in one compiled loop, on an arena with the plain floor)."""
         if not self.offsets:
             return []
         c, s = math.cos(heading), math.sin(heading)
         p = self.platform
+        if floor_compiled.enabled and type(arena).reflectance_at is Arena.reflectance_at:
+            draws = self.draws.take(len(self.offsets)) if self.noise else self._no_draws
+            floor = (bool(arena.lines), arena.line_width_m, *arena.area_m)
+            return floor_compiled.readings(x, y, c, s, self.offsets_array, p.floor_black,
+                                           p.floor_white - p.floor_black, floor, draws, p.floor_relative_noise,
+                                           self.noise).tolist()
         black, span, reflectance = p.floor_black, p.floor_white - p.floor_black, arena.reflectance_at
         values = [black + span * reflectance(x + c * ox - s * oy, y + s * ox + c * oy) for ox, oy in self.offsets]
         if self.noise:
-            k, draws = p.floor_relative_noise, self.rng.standard_normal(len(values)).tolist()
+            k, draws = p.floor_relative_noise, self.draws.take(len(values)).tolist()
             values = [v * (1.0 + k * d) for v, d in zip(values, draws, strict=True)]
         return values
 
@@ -105,6 +117,7 @@ class FloorSensors:
 class WheelEncoders:
     def __init__(self, platform: Platform, rng: np.random.Generator, noise: bool = True) -> None:
         self.platform, self.rng, self.noise = platform, rng, noise
+        self.draws = NormalDraws(rng)
         self.steps_per_rad = platform.spec.steps_per_revolution / math.tau
         self.last_true = (0.0, 0.0)
         self.slip = (0.0, 0.0)
@@ -116,7 +129,7 @@ class WheelEncoders:
         if self.noise:
             k = self.platform.encoder_noise_steps2_per_step
             (last_left, last_right), (slip_left, slip_right) = self.last_true, self.slip
-            draw_left, draw_right = self.rng.standard_normal(2).tolist()
+            draw_left, draw_right = self.draws.take(2).tolist()
             self.slip = (slip_left + math.sqrt(k * abs(left - last_left)) * draw_left,
                          slip_right + math.sqrt(k * abs(right - last_right)) * draw_right)
         self.last_true = (left, right)

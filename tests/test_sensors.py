@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pymunk
+import pytest
 
 from agents.api import Action
 from testbed.arena import Arena
@@ -198,3 +199,52 @@ def test_compiled_ir_readings_are_numpys_floats_bit_for_bit(monkeypatch):
                 assert compiled.tobytes() == reference.tobytes()
                 checked += 1
     assert checked > 1000
+
+
+def test_normal_draws_from_blocks_are_the_generators_draws_call_by_call():
+    """A sensor's noise taken from blocks drawn ahead equals ``standard_normal(n)`` called each time, across
+    block boundaries and for takes larger than a block."""
+    from testbed.rng import NormalDraws
+
+    sizes = [*np.random.default_rng(4).integers(0, 9, 3000).tolist(), NormalDraws.BLOCK + 3, 2, 8]
+    draws, direct = NormalDraws(np.random.default_rng(12)), np.random.default_rng(12)
+    taken = [draws.take(n).tobytes() for n in sizes]
+    assert taken == [direct.standard_normal(n).tobytes() for n in sizes]
+    assert sum(sizes) > 4 * NormalDraws.BLOCK
+
+
+@pytest.mark.parametrize("lines", [True, False])
+def test_compiled_floor_readings_are_the_python_loops_floats(monkeypatch, lines):
+    """``floor_compiled`` against ``FloorSensors``' Python loop: poses all over and around the table, many on
+    and beside the boundary lines, noise on and off, the draws from equal streams."""
+    from testbed import floor_compiled
+    from testbed.platforms import PLATFORMS
+    from testbed.sensors import FloorSensors
+
+    arena = Arena(lines=lines)
+    rng = np.random.default_rng(8)
+    length, width = arena.area_m
+    edges = np.array([-arena.line_width_m, 0.0, length, length + arena.line_width_m])
+    xs = np.concatenate([rng.uniform(-0.1, length + 0.1, 3000), rng.choice(edges, 1000) + rng.normal(0, 0.02, 1000)])
+    ys = np.concatenate([rng.uniform(-0.1, width + 0.1, 3000), rng.uniform(-0.05, width + 0.05, 1000)])
+    headings = rng.uniform(-math.pi, math.pi, len(xs))
+    for platform in PLATFORMS.values():
+        poses = list(zip(xs.tolist(), ys.tolist(), headings.tolist(), strict=True))
+        for ox, oy in platform.floor_positions_m:  # a sensor's point within a few floats of each line's edge
+            for h in rng.uniform(-math.pi, math.pi, 40).tolist():
+                c, s = math.cos(h), math.sin(h)
+                for edge in edges.tolist():
+                    x = edge - (c * ox - s * oy)
+                    y = edge * width / length - (s * ox + c * oy)
+                    for k in range(-4, 5):
+                        poses.append((x + k * math.ulp(x), width / 2, h))
+                        poses.append((length / 2, y + k * math.ulp(y), h))
+        for noise in (True, False):
+            read = []
+            for compiled in (True, False):
+                monkeypatch.setattr(floor_compiled, "enabled", compiled)
+                sensors = FloorSensors(platform, np.random.default_rng(3), noise)
+                read.append([sensors.readings(arena, x, y, h) for x, y, h in poses])
+            assert read[0] == read[1]
+            if lines and not noise and platform.floor_positions_m:  # both black and white were read
+                assert {v for values in read[0] for v in values} == {platform.floor_black, platform.floor_white}
