@@ -1,4 +1,4 @@
-"""One robot's floor sensors (``FloorSensors.readings``) compiled, on an arena with the plain floor model.
+"""Floor sensors (``FloorSensors.readings``, ``Population.observe``) compiled, on an arena with the plain floor.
 
 A robot with an agent of its own reads its floor sensors alone at each tick:
 three points on the lamp's e-puck, each a Python call of
@@ -8,8 +8,10 @@ loop does the same operations in the same order: each sensor's point
 sine of the heading, the reflectance (1 on the table, 0 on a boundary line:
 ``Arena.reflectance_at``'s comparisons), ``black + span * reflectance``,
 then ``value * (1 + noise * z)``. So the readings are the Python loop's floats
-(tested). An arena whose class has its own ``reflectance_at`` keeps the
-Python loop. The normal draws stay numpy's, from the sensor's stream.
+(tested). A population's arrays (``Arena.floor_reflectance``, the same
+comparisons elementwise) go through the same loop, robot by robot. An arena
+whose class has its own reflectance keeps the Python loop or the arrays. The
+normal draws stay numpy's, from the sensor's stream.
 """
 
 from __future__ import annotations
@@ -42,11 +44,22 @@ def _readings(x: float, y: float, c: float, s: float, offsets: np.ndarray, black
     return out
 
 
+def _readings_many(x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray, offsets: np.ndarray, black: float,
+                   span: float, lines: bool, line_width_m: float, length_m: float, width_m: float,
+                   draws: np.ndarray, relative_noise: float, noisy: bool) -> np.ndarray:
+    out = np.empty((x.shape[0], offsets.shape[0]))
+    for i in range(x.shape[0]):
+        out[i] = _readings(x[i], y[i], c[i], s[i], offsets, black, span, lines, line_width_m, length_m, width_m,
+                           draws[i], relative_noise, noisy)
+    return out
+
+
 def _compile() -> None:
-    global _readings, _compiled
+    global _readings, _readings_many, _compiled
     from numba import njit
 
-    _readings = njit(cache=True)(_readings)
+    _readings = njit(cache=True)(_readings)  # first: _readings_many calls it by its global name
+    _readings_many = njit(cache=True)(_readings_many)
     _compiled = True
 
 
@@ -60,6 +73,18 @@ def readings(x: float, y: float, c: float, s: float, offsets: np.ndarray, black:
     return _readings(x, y, c, s, offsets, black, span, *floor, draws, relative_noise, noisy)
 
 
+def readings_many(x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray, offsets: np.ndarray, black: float,
+                  span: float, floor: tuple[bool, float, float, float], draws: np.ndarray, relative_noise: float,
+                  noisy: bool) -> np.ndarray:
+    """``readings`` for many robots at once (a population): (robots, sensors), ``draws`` of that shape."""
+    if not _compiled:
+        _compile()
+    return _readings_many(x, y, c, s, offsets, black, span, *floor, draws, relative_noise, noisy)
+
+
 def warm() -> None:
     """Compile, or load from the cache, now rather than at the first tick."""
     readings(0.1, 0.1, 1.0, 0.0, np.zeros((2, 2)), 300.0, 700.0, (True, 0.02, 1.0, 1.0), np.zeros(2), 0.1, True)
+    one = np.ones(1)
+    readings_many(one, one, one, one, np.zeros((2, 2)), 300.0, 700.0, (True, 0.02, 1.0, 1.0), np.zeros((1, 2)), 0.1,
+                  True)

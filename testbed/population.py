@@ -25,7 +25,8 @@ import numpy as np
 import simpy
 
 from agents.api import PopulationAgent, PopulationInfo, PopulationObservation, RxBatch
-from testbed import raycast_compiled
+from testbed import encoders_compiled, floor_compiled, proximity_compiled, raycast_compiled
+from testbed.arena import Arena
 from testbed.raycast import ray_distances_m
 from testbed.robot import Robot
 
@@ -48,6 +49,8 @@ class Population:
         self.floor_offsets_m = np.asarray(self.platform.floor_positions_m, float).reshape(-1, 2)
         self.steps_per_rad = spec.steps_per_revolution / math.tau
         self.last_true = np.zeros((len(robots), 2))
+        table = np.asarray(self.platform.proximity_table, float).reshape(-1, 3)
+        self._table_columns = tuple(np.ascontiguousarray(table[:, k]) for k in range(3))
         self.slip = np.zeros((len(robots), 2))
         streams = world.streams
         self.rng = {k: streams.get(f"population/{name}/{k}") for k in ("proximity", "floor", "odometry")}
@@ -85,27 +88,58 @@ class Population:
         return distances
 
     def observe(self, t_s: float, tick: int) -> PopulationObservation:
+        """Every robot's readings; each sensor's arithmetic in one compiled loop (``proximity_compiled``,
+        ``floor_compiled``, ``encoders_compiled``: the same floats as the arrays below, tested)."""
+        distances = self.proximity_distances_m()
+        return PopulationObservation(t_s, tick, self._proximity(distances), self._floor(), self._steps(),
+                                     self.collect_rx())
+
+    def _proximity(self, distances_m: np.ndarray) -> np.ndarray:
         p, noise = self.platform, self.world.sensor_noise
-        distances = np.minimum(self.proximity_distances_m(), p.proximity_table[-1][0])
+        range_m = p.proximity_table[-1][0]
+        if proximity_compiled.enabled:
+            draws = self.rng["proximity"].standard_normal(distances_m.shape) if noise else np.zeros(distances_m.shape)
+            return proximity_compiled.readings(distances_m.ravel(), range_m, self._table_columns, draws.ravel(),
+                                               noise).reshape(distances_m.shape)
+        distances = np.minimum(distances_m, range_m)
         proximity = p.proximity_reading(distances)
         if noise:
             proximity = proximity * (1.0 + p.proximity_noise(distances)
                                      * self.rng["proximity"].standard_normal(distances.shape))
+        return proximity
+
+    def _floor(self) -> np.ndarray:
+        p, noise, arena = self.platform, self.world.sensor_noise, self.world.arena
+        shape = (len(self.poses), len(self.floor_offsets_m))
+        if floor_compiled.enabled and type(arena).floor_reflectance is Arena.floor_reflectance:
+            draws = self.rng["floor"].standard_normal(shape) if noise and shape[1] else np.zeros(shape)
+            x, y, h = self.poses[:, 0], self.poses[:, 1], self.poses[:, 2]
+            return floor_compiled.readings_many(x, y, np.cos(h), np.sin(h), self.floor_offsets_m, p.floor_black,
+                                                p.floor_white - p.floor_black,
+                                                (bool(arena.lines), arena.line_width_m, *arena.area_m), draws,
+                                                p.floor_relative_noise, noise)
         x, y, h = self.poses[:, 0:1], self.poses[:, 1:2], self.poses[:, 2:3]
         c, s = np.cos(h), np.sin(h)
         fx, fy = self.floor_offsets_m[:, 0][None], self.floor_offsets_m[:, 1][None]
-        floor = p.floor_black + (p.floor_white - p.floor_black) * self.world.arena.floor_reflectance(
+        floor = p.floor_black + (p.floor_white - p.floor_black) * arena.floor_reflectance(
             x + c * fx - s * fy, y + s * fx + c * fy)
         if noise and floor.size:
             floor = floor * (1.0 + p.floor_relative_noise * self.rng["floor"].standard_normal(floor.shape))
+        return floor
+
+    def _steps(self) -> np.ndarray:
+        p, noise = self.platform, self.world.sensor_noise
         true = self.world.drives.wheel_angle_rad[self.drive_rows] * self.steps_per_rad
+        if encoders_compiled.enabled:
+            draws = self.rng["odometry"].standard_normal(true.shape) if noise else np.zeros(true.shape)
+            return encoders_compiled.counts(true, self.last_true, self.slip, p.encoder_noise_steps2_per_step, draws,
+                                            noise)
         if noise:
             moved = np.abs(true - self.last_true)
             self.slip += np.sqrt(p.encoder_noise_steps2_per_step * moved) * self.rng["odometry"].standard_normal(
                 true.shape)
         self.last_true = true
-        steps = np.floor(true + self.slip).astype(np.int64)
-        return PopulationObservation(t_s, tick, proximity, floor, steps, self.collect_rx())
+        return np.floor(true + self.slip).astype(np.int64)
 
     def receive(self, robot_ids: list[int] | np.ndarray, payload: bytes, source: int,
                 rssi_dbm: list[float] | np.ndarray, t_s: float) -> None:

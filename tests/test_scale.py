@@ -254,3 +254,35 @@ def test_frames_in_bulk_are_the_frames_one_by_one(wrapped):
     assert sum(seen[0][1]) > 500 and any(s is not None and len(s[0]) > 1 for s in seen[0][0])
     if wrapped:
         assert len(wrapper_calls) == 2 * sum(c.received for c in network.counters.values())
+
+
+class Sensing(RandomWalkPopulation):
+    """The random walk, keeping every tick's readings as bytes."""
+
+    def reset(self, info):
+        super().reset(info)
+        self.read = []
+
+    def step(self, obs):
+        self.read.append((obs.proximity.tobytes(), obs.floor.tobytes(), obs.wheel_steps.tobytes()))
+        return super().step(obs)
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_a_populations_compiled_sensing_gives_the_arrays_floats(monkeypatch, noise):
+    """``Population.observe`` through the compiled IR readings, floor and encoders against its numpy arrays:
+    every tick's readings the same bytes, on a crowded table with a wall (most rays hit, lines are crossed)."""
+    from testbed import encoders_compiled, floor_compiled, proximity_compiled
+
+    runs = []
+    for compiled in (True, False):
+        for module in (proximity_compiled, floor_compiled, encoders_compiled):
+            monkeypatch.setattr(module, "enabled", compiled)
+        world, robots = crowded_world(n=30, seed=3, noise=noise)
+        agent = Sensing()
+        world.add_population("epuck", robots, agent, {"beacon_period_s": math.inf})
+        world.run(6.0)
+        runs.append(agent.read)
+    assert runs[0] == runs[1] and len(runs[0]) > 80
+    floors = np.frombuffer(b"".join(floor for _, floor, _ in runs[0]))
+    assert (floors < EPUCK.floor_white * 0.8).any() and (floors > EPUCK.floor_white * 0.8).any()
