@@ -26,7 +26,9 @@ Before/after ratios of each optimization, measured in this run:
   position call per node: the same radio run, each optimization undone in
   turn;
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
-  with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``)
+  with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``), and
+  the IR readings, floor readings and encoder counts compiled
+  (``proximity_compiled``, ``floor_compiled``, ``encoders_compiled``)
   against their numpy versions: the same whole run, radio off. numba's
   import and its cached kernels load during setup (about a second), which
   is timed apart.
@@ -71,7 +73,13 @@ from radio import air_compiled, medium, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
-from testbed import drive_compiled, raycast_compiled  # noqa: E402
+from testbed import (  # noqa: E402
+    drive_compiled,
+    encoders_compiled,
+    floor_compiled,
+    proximity_compiled,
+    raycast_compiled,
+)
 from testbed.placement import random_poses  # noqa: E402
 from testbed.platforms import EPUCK  # noqa: E402
 from testbed.world import World  # noqa: E402
@@ -112,7 +120,7 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
 
 
 UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near", "compiled", "compiled_range",
-        "compiled_air")
+        "compiled_air", "compiled_sensing")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
@@ -122,6 +130,11 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     so that the rates are the steady state's: on the field the first second draws every sender's links)."""
     start = time.perf_counter()
     raycast_compiled.enabled = "compiled" not in undo
+    sensing = (proximity_compiled, floor_compiled, encoders_compiled)  # a population's readings: any N
+    for kernel in sensing:
+        kernel.enabled = "compiled_sensing" not in undo
+        if kernel.enabled:
+            kernel.warm()
     range_query_compiled.enabled = "compiled_range" not in undo
     air_compiled.enabled = "compiled_air" not in undo
     if radio:
@@ -255,6 +268,9 @@ def main() -> None:
         if raycast_compiled.use_for(n):
             off = subprocess_one(n, "population", False, per[0]["duration_s"], ("compiled",))
             print(f"  N={n:>5} whole run, radio off: compiled sweep and drive (numba) rtf {per[0]['rtf']:.2f}, "
+                  f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
+            off = subprocess_one(n, "population", False, per[0]["duration_s"], ("compiled_sensing",))
+            print(f"  N={n:>5} whole run, radio off: compiled readings, floor and encoders rtf {per[0]['rtf']:.2f}, "
                   f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
