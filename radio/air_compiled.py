@@ -177,13 +177,50 @@ def _finish(rows: np.ndarray, tx_id: int, locked_tx: np.ndarray, power_mw: np.nd
     return mine, success, np.rint(rssi_db).astype(np.int64), sinr_db, hit
 
 
+def _heard(rows: np.ndarray, d_m: np.ndarray, tx_dbm: float, loss_per_decade_db: float, reference_loss_db: float,
+           reference_distance_m: float, links_db: np.ndarray, board_db: float, boards_db: np.ndarray,
+           has_boards: bool, gains_db: np.ndarray, any_gain: bool, fading_draws: np.ndarray, fading_sigma_db: float,
+           fading: bool, cutoff_mw: float) -> tuple:
+    n = rows.shape[0]
+    kept_rows, kept_mw = np.empty(n, np.int64), np.empty(n)
+    m = 0
+    for k in range(n):
+        loss = reference_loss_db + loss_per_decade_db * math.log10(max(d_m[k], 0.01) / reference_distance_m)
+        power = tx_dbm - loss
+        power += (links_db[k] + board_db) + (boards_db[k] if has_boards else 0.0)
+        if any_gain:
+            power += gains_db[rows[k]]
+        if fading:
+            power += fading_sigma_db * fading_draws[k]
+        mw = 10.0 ** (power / 10)
+        if mw >= cutoff_mw:
+            kept_rows[m], kept_mw[m] = rows[k], mw
+            m += 1
+    return kept_rows[:m], kept_mw[:m]
+
+
+def _kept_links(kept_rows: np.ndarray, kept_db: np.ndarray, rows: np.ndarray) -> tuple:
+    """``Medium._links_near_db``'s lookup: the kept values at ``rows`` (ascending), if every row is kept."""
+    out = np.empty(rows.shape[0])
+    q = 0
+    for k in range(rows.shape[0]):
+        while q < kept_rows.shape[0] and kept_rows[q] < rows[k]:
+            q += 1
+        if q == kept_rows.shape[0] or kept_rows[q] != rows[k]:
+            return out, False
+        out[k] = kept_db[q]
+    return out, True
+
+
 def _compile() -> None:
-    global _log_success, _sums, _energy_mw, _close, _start, _lock, _finish, _sample, _compiled
+    global _log_success, _sums, _energy_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
+    global _compiled
     from numba import njit
 
     _log_success = njit(cache=True)(_log_success)
     _sums, _energy_mw, _close = (njit(cache=True)(f) for f in (_sums, _energy_mw, _close))
     _start, _lock, _finish, _sample = (njit(cache=True)(f) for f in (_start, _lock, _finish, _sample))
+    _heard, _kept_links, _milliwatts = (njit(cache=True)(f) for f in (_heard, _kept_links, _milliwatts))
     _compiled = True
 
 
@@ -233,6 +270,31 @@ def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np
           state["min_sinr"])
 
 
+def heard(rows: np.ndarray, d_m: np.ndarray, tx_dbm: float, config, links_db: np.ndarray, board_db: float,
+          boards_db: np.ndarray | None, gains_db: tuple[np.ndarray, bool], fading_draws: np.ndarray | None,
+          cutoff_mw: float) -> tuple[np.ndarray, np.ndarray]:
+    """``Medium.received_power_dbm`` in milliwatts (``phy.db_to_mw``), at the ``rows`` at distances ``d_m``
+    from a sender putting out ``tx_dbm``, and of those the rows and powers at least ``cutoff_mw``:
+    path loss (``phy.path_loss_db``), then the links, board offsets, receive gains and fading added in the
+    medium's order. ``config``: the ``RadioConfig``."""
+    if not _compiled:
+        _compile()
+    empty = np.zeros(0)
+    return _heard(rows, d_m, tx_dbm, 10 * config.path_loss_exponent, config.reference_loss_db,
+                  config.reference_distance_m, links_db, board_db, empty if boards_db is None else boards_db,
+                  boards_db is not None, *gains_db, empty if fading_draws is None else fading_draws,
+                  config.fading_sigma_db, fading_draws is not None, cutoff_mw)
+
+
+def kept_links(kept_rows: np.ndarray, kept_db: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
+    """The values of ``kept_db`` (by ``kept_rows``, ascending) at ``rows`` (ascending), or None if a row
+    is not kept."""
+    if not _compiled:
+        _compile()
+    values, found = _kept_links(kept_rows, kept_db, rows)
+    return values if found else None
+
+
 def finish(rows: np.ndarray, tx_id: int, state: dict[str, np.ndarray], noise_mw: float) -> tuple:
     """Transmission ``tx_id`` ends at ``rows``: see ``_finish``."""
     if not _compiled:
@@ -252,20 +314,30 @@ def _sample(sinr: np.ndarray, bits: np.ndarray, coefficients: np.ndarray, rates:
     return log_success, success, decibels
 
 
+def _milliwatts(dbm: np.ndarray) -> np.ndarray:
+    out = np.empty(dbm.shape[0])
+    for k in range(dbm.shape[0]):
+        out[k] = 10.0 ** (dbm[k] / 10)
+    return out
+
+
 def equals_numpy() -> bool:
-    """Whether the kernels' ``exp``, ``log10``, ``log1p`` and BER give numpy's floats on this machine (checked
-    once, on SINRs from -30 to 25 dB, annex E's zero and the floats next to it)."""
+    """Whether the kernels' ``exp``, ``log10``, ``log1p``, powers of 10 and BER give numpy's floats on this
+    machine (checked once, on SINRs from -30 to 25 dB, annex E's zero and the floats next to it, distances
+    from 1 cm to 300 m, powers from -250 to 30 dBm)."""
     global _equal
     if _equal is None:
         if not _compiled:
             _compile()
         sinr = np.concatenate([10 ** (np.linspace(-30.0, 25.0, 4001) / 10),
-                               np.nextafter(phy.BER_ZERO_SINR, [-np.inf, np.inf]), [phy.BER_ZERO_SINR]])
+                               np.nextafter(phy.BER_ZERO_SINR, [-np.inf, np.inf]), [phy.BER_ZERO_SINR],
+                               np.linspace(0.01, 300.0, 4001)])  # and distances, for the path loss
         bits = np.linspace(1.0, 1016.0, len(sinr))
+        dbm = np.linspace(-250.0, 30.0, len(sinr))
         ber = phy.oqpsk_ber(sinr)
         log_success = np.where(ber >= 1, -math.inf, bits * np.log1p(-ber))
-        compiled = _sample(sinr, bits, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
-        numpy = (log_success, np.exp(log_success), 10 * np.log10(sinr))
+        compiled = (*_sample(sinr, bits, COEFFICIENTS, RATES, phy.BER_ZERO_SINR), _milliwatts(dbm))
+        numpy = (log_success, np.exp(log_success), 10 * np.log10(sinr), phy.db_to_mw(dbm))
         _equal = all(a.tobytes() == b.tobytes() for a, b in zip(compiled, numpy, strict=True))
     return _equal
 

@@ -163,6 +163,7 @@ class Medium:
         self._positions: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros((0, 3)))
         self._grid: tuple[np.ndarray, CellGrid] | None = None
         self._max_range: tuple[int, float] = (0, 0.0)  # (nodes, the largest cutoff range among them)
+        self._cutoff_ranges: dict[int, tuple[int, float]] = {}  # source -> (nodes, its cutoff range then)
         self.grid_min_nodes: int | None = GRID_MIN_NODES
         """From this many nodes, the receivers in range come from a cell grid (``radio.neighbours``) instead
         of a scan of every node (None: always the scan); the same rows either way."""
@@ -276,10 +277,15 @@ class Medium:
     def cutoff_range_m(self, source: int) -> float:
         """Beyond this distance the median received power of ``source`` is under ``cutoff_dbm`` at the node
         with the highest receive gain."""
+        kept = self._cutoff_ranges.get(source)
+        if kept is not None and kept[0] == len(self._order):  # kept until a node is added
+            return kept[1]
         c, src = self.config, self.nodes[source]
         _, best_rx, _ = self.rx_gains_db()
         excess_db = src.tx_power_dbm + src.tx_gain_db + best_rx - c.cutoff_dbm - c.reference_loss_db
-        return c.reference_distance_m * 10 ** (excess_db / (10 * c.path_loss_exponent))
+        reach_m = c.reference_distance_m * 10 ** (excess_db / (10 * c.path_loss_exponent))
+        self._cutoff_ranges[source] = (len(self._order), reach_m)
+        return reach_m
 
     def positions(self) -> np.ndarray:
         """(nodes, 3) positions by row: from the position table for the nodes in it, else each node's own.
@@ -367,6 +373,19 @@ class Medium:
             power += c.fading_sigma_db * self.fading.standard_normal(len(receivers))
         return power
 
+    def _heard_compiled(self, source: int, receivers: np.ndarray, d_m: np.ndarray,
+                        rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``received_power_dbm`` in milliwatts, then the rows and powers at least the cutoff, in one compiled
+        loop (``air_compiled.heard``: the same floats); links, boards and fading drawn as there."""
+        c, src = self.config, self.nodes[source]
+        links = self._links_db(source, receivers, rows)
+        boards = (np.array([self.shadowing.board_db(int(r)) for r in receivers]) if self.shadowing.board_sigma_db
+                  else None)
+        gains, _, any_gain = self.rx_gains_db()
+        draws = self.fading.standard_normal(len(receivers)) if c.fading_sigma_db > 0 else None
+        return air_compiled.heard(rows, d_m, src.tx_power_dbm + src.tx_gain_db, c, links,
+                                  self.shadowing.board_db(source), boards, (gains, any_gain), draws, self.cutoff_mw)
+
     def _links_db(self, source: int, receivers: list[int] | np.ndarray, rows: np.ndarray | None) -> np.ndarray:
         if not self.shadowing.sigma_db:
             return self.shadowing.links_db(source, receivers)
@@ -387,9 +406,14 @@ class Medium:
         them (links are static: the same values, drawn less often)."""
         kept = self._near_links.get(source)
         if kept is not None and len(kept[0]):
-            at = np.minimum(np.searchsorted(kept[0], rows), len(kept[0]) - 1)
-            if np.array_equal(kept[0][at], rows):
-                return kept[1][at]
+            if self.compiled:
+                values = air_compiled.kept_links(kept[0], kept[1], rows)
+                if values is not None:
+                    return values
+            else:
+                at = np.minimum(np.searchsorted(kept[0], rows), len(kept[0]) - 1)
+                if np.array_equal(kept[0][at], rows):
+                    return kept[1][at]
         where = self.positions()
         sx, sy, sz = where[self.row_of[source]]
         near = self._grid_for(where).candidates(sx, sy)
@@ -459,10 +483,13 @@ class Medium:
         self._take_slot(tx)
         if len(rows):
             others = self.node_ids()[rows]
-            power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
-            heard = power >= self.cutoff_mw
-            tx.rows = rows[heard]
-            tx.power_mw = power[heard]
+            if self.compiled:
+                tx.rows, tx.power_mw = self._heard_compiled(frame.source, others, d_m, rows)
+            else:
+                power = phy.db_to_mw(self.received_power_dbm(frame.source, others, d_m, rows))
+                heard = power >= self.cutoff_mw
+                tx.rows = rows[heard]
+                tx.power_mw = power[heard]
             if len(tx.rows):
                 if self._tracked and not self.compiled:
                     tx.near = (self.positions()[sender], self.cutoff_range_m(frame.source), self._travel_m)
@@ -593,6 +620,9 @@ class Medium:
                     self.on_fate(tx.frame, self._order[row], fate, rssi[k], sinr_db[k])
             return
         if self.on_frames is not None:
+            if ok.all():  # every copy intact (most, on a field): no losses to count
+                self.on_frames(tx.frame, mine, rssi_array, sinr_array)
+                return
             if ok.any():
                 self.on_frames(tx.frame, mine[ok], rssi_array[ok], sinr_array[ok])
         else:

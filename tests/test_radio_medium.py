@@ -107,14 +107,20 @@ CROWD = (RadioConfig(tx_power_dbm=-25.0), 300, 40.0, {"duration_s": 0.1})
 the cutoff 19 m): signal sums of many terms, whose order shows in the last bits."""
 
 
+GAINS_ON_THE_GRID = (RadioConfig(tx_power_dbm=-25.0, rx_gain_db=-3.0, fading_sigma_db=2.0, board_sigma_db=1.5),
+                     160, 30.0, {"duration_s": 0.1, "grid_min_nodes": 1})
+"""Receive gains, fading and board offsets on the cell grid, with each sender's links kept around it."""
+
+
 @pytest.mark.parametrize("record", [True, False])
-@pytest.mark.parametrize("case", [*sorted(set(CASES) - {"cc2420_curve"}), "crowd"])
+@pytest.mark.parametrize("case", [*sorted(set(CASES) - {"cc2420_curve"}), "crowd", "gains_on_the_grid"])
 def test_the_compiled_air_gives_numpys_floats_bit_for_bit(case, record, monkeypatch):
     """``radio.air_compiled`` (signal sums, SINR segments, BER, fates) against the medium's numpy path: every
     fate and frame the medium hands over, its RSSI and its SINR unrounded, and every count."""
     from radio import air_compiled
 
-    config, n, area, extra = CASES[case] if case != "crowd" else CROWD
+    config, n, area, extra = {"crowd": CROWD, "gains_on_the_grid": GAINS_ON_THE_GRID}.get(case) or CASES[case]
+    monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)  # links kept around each sender (on the grid)
     runs = []
     for compiled in (True, False):
         monkeypatch.setattr(air_compiled, "enabled", compiled)
