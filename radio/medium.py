@@ -86,10 +86,10 @@ class Transmission:
     power_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Received power at each of ``rows``."""
     dense_mw: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Received power at every row (0 where not heard), for the signal sums: its row of the medium's on-air
-    matrix while on the air."""
+    """Received power at every row (0 where not heard), for the signal sums: a view of its column of the
+    medium's on-air matrix while on the air."""
     slot: int = -1
-    """Its row of the on-air matrix (``Medium._air_mw``)."""
+    """Its column of the on-air matrix (``Medium._air_mw``)."""
     near: tuple[np.ndarray, float, float] | None = None
     """Where its sender stood, its cutoff range and the travel then (``radio.neighbours.AirNear``): the
     receivers' signal sums visit only the transmissions that can reach them. None: visit all."""

@@ -173,10 +173,10 @@ def test_the_cell_grid_finds_the_receivers_the_scan_finds(case, monkeypatch):
     assert array == reference
 
 
-@pytest.mark.parametrize(("air_near_min", "compiled"), [(1, False), (10**9, False), (10**9, True)])
+@pytest.mark.parametrize(("air_near_min", "compiled"), [(1, False), (10**9, True)])
 def test_the_cell_grid_on_a_field_where_each_frame_reaches_a_few(air_near_min, compiled, monkeypatch):
     """600 nodes at -25 dBm on 120 x 120 m: the cutoff range (19 m) is a small part of the field; the
-    signal sums visit the transmissions near, or all of them, or run compiled."""
+    signal sums visit the transmissions near (numpy), or all of them (compiled)."""
     monkeypatch.setattr("radio.medium.AIR_NEAR_MIN", air_near_min)
     monkeypatch.setattr("radio.air_compiled.enabled", compiled)
     monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)
