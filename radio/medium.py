@@ -28,6 +28,14 @@ numpy distance computation over every node, instead of a Python call per
 node; the per-receiver work is then proportional to the nodes in range, not
 to all nodes.
 
+The transmissions on the air are the columns of an on-air matrix (a row per
+node, the power it receives of each). Where ``radio.air_compiled`` gives
+numpy's floats on this machine (checked once), the received powers, signal
+sums, SINR segments, BER and fates run as compiled loops over it; otherwise
+(or with ``air_compiled.enabled`` off, or the ``cc2420`` error model) the
+numpy path below does the same arithmetic. The two are tested equal bit for
+bit.
+
 Simplifications: the sync decision is taken at the frame's first bit, not at
 the end of the preamble; RSSI is the frame's received power rounded to 1 dBm
 (the CC2420 averages 8 symbols); the recorded SINR of a frame a receiver
