@@ -69,20 +69,6 @@ def _log_success(sinr: float, bits: float, coefficients: np.ndarray, rates: np.n
     return bits * math.log1p(-ber)
 
 
-def _sums(rows: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray, locked_tx: np.ndarray,
-          exclude_locked: bool) -> np.ndarray:
-    total = np.zeros(len(rows))
-    for k in range(len(rows)):
-        row = rows[k]
-        mine = locked_tx[row] if exclude_locked else -2
-        signals = 0.0
-        for q in range(len(slots)):
-            if tx_ids[q] != mine:
-                signals += air_mw[row, slots[q]]
-        total[k] = signals
-    return total
-
-
 def _energy_mw(row: int, slots: np.ndarray, air_mw: np.ndarray) -> float:
     signals = 0.0
     for q in range(len(slots)):
@@ -213,24 +199,15 @@ def _kept_links(kept_rows: np.ndarray, kept_db: np.ndarray, rows: np.ndarray) ->
 
 
 def _compile() -> None:
-    global _log_success, _sums, _energy_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
+    global _log_success, _energy_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
     global _compiled
     from numba import njit
 
     _log_success = njit(cache=True)(_log_success)
-    _sums, _energy_mw, _close = (njit(cache=True)(f) for f in (_sums, _energy_mw, _close))
+    _energy_mw, _close = njit(cache=True)(_energy_mw), njit(cache=True)(_close)
     _start, _lock, _finish, _sample = (njit(cache=True)(f) for f in (_start, _lock, _finish, _sample))
     _heard, _kept_links, _milliwatts = (njit(cache=True)(f) for f in (_heard, _kept_links, _milliwatts))
     _compiled = True
-
-
-def signal_sums_mw(rows: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
-                   locked_tx: np.ndarray, exclude_locked: bool) -> np.ndarray:
-    """``Medium._signal_mw``: at each of ``rows``, the signals of the transmissions in ``slots`` (their columns
-    of ``air_mw``, in start order; ``tx_ids`` theirs), optionally not the one the row is locked onto."""
-    if not _compiled:
-        _compile()
-    return _sums(rows, slots, tx_ids, air_mw, locked_tx, exclude_locked)
 
 
 def energy_mw(row: int, slots: np.ndarray, air_mw: np.ndarray) -> float:

@@ -368,31 +368,34 @@ class Medium:
             d_m = distances_m(where[[self.row_of[int(r)] for r in receivers]], *where[self.row_of[source]])
         power = (src.tx_power_dbm + src.tx_gain_db) - phy.path_loss_db(d_m, c.path_loss_exponent,
                                                                          c.reference_loss_db, c.reference_distance_m)
-        board = self.shadowing.board_db(source)
-        boards = (np.array([self.shadowing.board_db(int(r)) for r in receivers]) if self.shadowing.board_sigma_db
-                  else np.zeros(len(receivers)))
-        power += self._links_db(source, receivers, rows) + board + boards
+        links, board, boards, draws = self._received_terms(source, receivers, rows)
+        power += links + board + (np.zeros(len(receivers)) if boards is None else boards)
         gains, _, any_gain = self.rx_gains_db()
         if any_gain:
             if rows is None:
                 rows = np.array([self.row_of[int(r)] for r in receivers], np.int64)
             power += gains[rows]
-        if c.fading_sigma_db > 0:
-            power += c.fading_sigma_db * self.fading.standard_normal(len(receivers))
+        if draws is not None:
+            power += c.fading_sigma_db * draws
         return power
+
+    def _received_terms(self, source: int, receivers: list[int] | np.ndarray,
+                        rows: np.ndarray | None) -> tuple[np.ndarray, float, np.ndarray | None, np.ndarray | None]:
+        """What the received powers add to the path loss: the links' shadowing, the sender's board offset, the
+        receivers' (None: no board offsets) and the fading's standard normal draws (None: no fading)."""
+        boards = (np.array([self.shadowing.board_db(int(r)) for r in receivers]) if self.shadowing.board_sigma_db
+                  else None)
+        draws = self.fading.standard_normal(len(receivers)) if self.config.fading_sigma_db > 0 else None
+        return self._links_db(source, receivers, rows), self.shadowing.board_db(source), boards, draws
 
     def _heard_compiled(self, source: int, receivers: np.ndarray, d_m: np.ndarray,
                         rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``received_power_dbm`` in milliwatts, then the rows and powers at least the cutoff, in one compiled
-        loop (``air_compiled.heard``: the same floats); links, boards and fading drawn as there."""
-        c, src = self.config, self.nodes[source]
-        links = self._links_db(source, receivers, rows)
-        boards = (np.array([self.shadowing.board_db(int(r)) for r in receivers]) if self.shadowing.board_sigma_db
-                  else None)
+        loop (``air_compiled.heard``: the same floats)."""
+        links, board, boards, draws = self._received_terms(source, receivers, rows)
         gains, _, any_gain = self.rx_gains_db()
-        draws = self.fading.standard_normal(len(receivers)) if c.fading_sigma_db > 0 else None
-        return air_compiled.heard(rows, d_m, src.tx_power_dbm + src.tx_gain_db, c, links,
-                                  self.shadowing.board_db(source), boards, (gains, any_gain), draws, self.cutoff_mw)
+        return air_compiled.heard(rows, d_m, self.nodes[source].tx_power_dbm + self.nodes[source].tx_gain_db,
+                                  self.config, links, board, boards, (gains, any_gain), draws, self.cutoff_mw)
 
     def _links_db(self, source: int, receivers: list[int] | np.ndarray, rows: np.ndarray | None) -> np.ndarray:
         if not self.shadowing.sigma_db:
@@ -444,10 +447,6 @@ class Medium:
         """Sum of the signals each row hears, in the order the transmissions started (optionally not
         counting the one it is locked onto); ``near``: the rows lie within that reach (``_on_air``);
         ``on_air``: ``_on_air(near)`` already found at this instant."""
-        if self.compiled:
-            slots, tx_ids = self._air_slots()
-            return air_compiled.signal_sums_mw(rows, slots, tx_ids, self._air_mw, self.rows["locked_tx"],
-                                               exclude_locked)
         total = np.zeros(len(rows))
         locked = self.rows["locked_tx"][rows] if exclude_locked else None
         for tx in self._on_air(near) if on_air is None else on_air:
