@@ -49,8 +49,7 @@ class Population:
         self.floor_offsets_m = np.asarray(self.platform.floor_positions_m, float).reshape(-1, 2)
         self.steps_per_rad = spec.steps_per_revolution / math.tau
         self.last_true = np.zeros((len(robots), 2))
-        table = np.asarray(self.platform.proximity_table, float).reshape(-1, 3)
-        self._table_columns = tuple(np.ascontiguousarray(table[:, k]) for k in range(3))
+        self._table_columns = robots[0].proximity.table_columns  # the platform's, as each robot's sensors hold it
         self.slip = np.zeros((len(robots), 2))
         streams = world.streams
         self.rng = {k: streams.get(f"population/{name}/{k}") for k in ("proximity", "floor", "odometry")}
