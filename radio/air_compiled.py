@@ -69,10 +69,13 @@ def _log_success(sinr: float, bits: float, coefficients: np.ndarray, rates: np.n
     return bits * math.log1p(-ber)
 
 
-def _energy_mw(row: int, slots: np.ndarray, air_mw: np.ndarray) -> float:
+def _signals_mw(row: int, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray, without: int) -> float:
+    """The signals heard at ``row`` from the transmissions in ``slots``, summed in start order, but for
+    transmission ``without`` (-1: none)."""
     signals = 0.0
     for q in range(len(slots)):
-        signals += air_mw[row, slots[q]]
+        if tx_ids[q] != without:
+            signals += air_mw[row, slots[q]]
     return signals
 
 
@@ -88,10 +91,7 @@ def _close(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, 
             continue
         start = max(last_s[row], start_s[row] + preamble_s)
         if now > start:
-            signals = 0.0
-            for q in range(len(slots)):
-                if tx_ids[q] != mine:
-                    signals += air_mw[row, slots[q]]
+            signals = _signals_mw(row, slots, tx_ids, air_mw, mine)
             if signals > floor_mw:
                 interfered[row] = True
             sinr = power_mw[row] / (noise_mw + signals)
@@ -100,18 +100,16 @@ def _close(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, 
         last_s[row] = max(last_s[row], now)
 
 
-def _start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, air_mw: np.ndarray, transmitting: np.ndarray,
-           locked_tx: np.ndarray, locked_power_mw: np.ndarray, noise_mw: float, floor_mw: float, capture: bool,
-           capture_db: float, sync_db: float) -> tuple:
+def _start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+           transmitting: np.ndarray, locked_tx: np.ndarray, locked_power_mw: np.ndarray, noise_mw: float,
+           floor_mw: float, capture: bool, capture_db: float, sync_db: float) -> tuple:
     n = len(rows)
     interference, sinr_db = np.empty(n), np.empty(n)
     busy, lost, collided = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     take, lock = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     for k in range(n):
         row = rows[k]
-        signals = 0.0
-        for q in range(len(slots)):
-            signals += air_mw[row, slots[q]]
+        signals = _signals_mw(row, slots, tx_ids, air_mw, -1)
         interference[k] = signals
         sinr_db[k] = 10 * math.log10(p_mw[k] / (noise_mw + signals))
         sending = transmitting[row]
@@ -199,22 +197,23 @@ def _kept_links(kept_rows: np.ndarray, kept_db: np.ndarray, rows: np.ndarray) ->
 
 
 def _compile() -> None:
-    global _log_success, _energy_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
+    global _log_success, _signals_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
     global _compiled
     from numba import njit
 
-    _log_success = njit(cache=True)(_log_success)
-    _energy_mw, _close = njit(cache=True)(_energy_mw), njit(cache=True)(_close)
+    _log_success = njit(cache=True)(_log_success)  # first: the loops below call these by their global names
+    _signals_mw = njit(cache=True)(_signals_mw)
+    _close = njit(cache=True)(_close)
     _start, _lock, _finish, _sample = (njit(cache=True)(f) for f in (_start, _lock, _finish, _sample))
     _heard, _kept_links, _milliwatts = (njit(cache=True)(f) for f in (_heard, _kept_links, _milliwatts))
     _compiled = True
 
 
-def energy_mw(row: int, slots: np.ndarray, air_mw: np.ndarray) -> float:
+def energy_mw(row: int, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray) -> float:
     """The signals heard at ``row``, summed in start order (``Medium.energy_dbm`` without the noise)."""
     if not _compiled:
         _compile()
-    return _energy_mw(row, slots, air_mw)
+    return _signals_mw(row, slots, tx_ids, air_mw, -1)
 
 
 def close_segments(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
@@ -227,13 +226,14 @@ def close_segments(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.n
            phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
 
 
-def start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, air_mw: np.ndarray, state: dict[str, np.ndarray],
-          noise_mw: float, floor_mw: float, capture: bool, capture_db: float, sync_db: float) -> tuple:
+def start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+          state: dict[str, np.ndarray], noise_mw: float, floor_mw: float, capture: bool, capture_db: float,
+          sync_db: float) -> tuple:
     """A transmission reaches ``rows`` (powers ``p_mw``): the interference and SINR (dB) at each, and which
     are busy, lost, lost in a collision, taken from another frame (capture) and locked onto it."""
     if not _compiled:
         _compile()
-    return _start(rows, p_mw, slots, air_mw, state["transmitting"], state["locked_tx"], state["power_mw"],
+    return _start(rows, p_mw, slots, tx_ids, air_mw, state["transmitting"], state["locked_tx"], state["power_mw"],
                   noise_mw, floor_mw, capture, capture_db, sync_db)
 
 

@@ -462,7 +462,7 @@ class Medium:
         field, 56 on the air: 20 us a call against 39 us, the same sums)."""
         row = self.row_of[node_id]
         if self.compiled:
-            return float(phy.mw_to_db(self.noise_mw + air_compiled.energy_mw(row, self._air_slots()[0],
+            return float(phy.mw_to_db(self.noise_mw + air_compiled.energy_mw(row, *self._air_slots(),
                                                                                self._air_mw)))
         signals = 0
         for tx in self.active.values():
@@ -515,7 +515,7 @@ class Medium:
         if self.compiled:
             self._close_segments(rows, None)
             interference, sinr_db, busy, lost, collided, take, lock = air_compiled.start(
-                rows, p, self._air_slots()[0], self._air_mw, r, self.noise_mw, floor, c.capture,
+                rows, p, *self._air_slots(), self._air_mw, r, self.noise_mw, floor, c.capture,
                 c.capture_threshold_db, c.sync_threshold_db)
         else:
             on_air = self._on_air(tx.near)  # the same transmissions for both sums: nothing starts or ends between
