@@ -320,5 +320,26 @@ def equals_numpy() -> bool:
 
 
 def warm() -> None:
-    """Compile, or load from the cache, now rather than at the first transmission."""
-    equals_numpy()
+    """Compile, or load from the cache, now rather than at the first transmission: the check, then every
+    kernel through a few frames between three nodes (the types a medium passes them), and the kept links."""
+    if not equals_numpy():
+        return
+    import simpy
+
+    from radio.config import RadioConfig
+    from radio.network import RadioNetwork
+
+    env = simpy.Environment()
+    streams: dict[str, np.random.Generator] = {}
+    network = RadioNetwork(env, RadioConfig(fading_sigma_db=1.0, board_sigma_db=1.0, rx_gain_db=-1.0),
+                           lambda name: streams.setdefault(name, np.random.default_rng(len(streams))))
+    for node in range(3):
+        network.add_node(node, (0.3 * node, 0.0, 0.05))
+
+    def send() -> object:
+        for node in (0, 1, 2, 0):
+            network.send(node, bytes(10))
+            yield env.timeout(0.0005)
+    env.process(send())
+    env.run(0.1)
+    kept_links(np.arange(3, dtype=np.int64), np.zeros(3), np.arange(2, dtype=np.int64))

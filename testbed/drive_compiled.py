@@ -170,7 +170,8 @@ def warm() -> None:
           one, one, one, 0.01, np.zeros((1, 3)), 0, 2, np.zeros((1, 2)), np.zeros(1))
     _joint(np.zeros((1, 8)), np.zeros(1, np.int64), 0, np.zeros((1, 2)), np.ones(1, bool), one, one,
            np.full((1, 3), np.nan), np.zeros(1, np.int64), np.zeros((1, 2)), 0.01)
-    hypot_is_pythons()
+    if hypot_is_pythons():
+        _odometer(np.zeros((1, 8)), np.zeros(1, np.int64), 1, np.zeros(1), 0.01)
 
 
 def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int], drives, dt_s: float,
