@@ -85,6 +85,6 @@ def readings_many(x: np.ndarray, y: np.ndarray, c: np.ndarray, s: np.ndarray, of
 def warm() -> None:
     """Compile, or load from the cache, now rather than at the first tick."""
     readings(0.1, 0.1, 1.0, 0.0, np.zeros((2, 2)), 300.0, 700.0, (True, 0.02, 1.0, 1.0), np.zeros(2), 0.1, True)
-    one = np.ones(1)
-    readings_many(one, one, one, one, np.zeros((2, 2)), 300.0, 700.0, (True, 0.02, 1.0, 1.0), np.zeros((1, 2)), 0.1,
-                  True)
+    poses = np.ones((2, 3))  # a population passes x and y as columns of its poses, cos and sin as arrays
+    readings_many(poses[:, 0], poses[:, 1], np.ones(2), np.zeros(2), np.zeros((2, 2)), 300.0, 700.0,
+                  (True, 0.02, 1.0, 1.0), np.zeros((2, 2)), 0.1, True)
