@@ -1,6 +1,8 @@
 """The lamp run's speed, and what the whole 800-run protocol costs on this machine.
 
-1. One lamp run (seed 002, direct, triangle -> circle, radio on) on the
+1. One lamp run (seed 002, direct, triangle -> circle, radio on; each figure
+   the median of ``--repeat`` runs of it, 3 by default: on a shared machine one
+   run's wall time can be off by a quarter) on the
    lamp's default radio (the e-puck board profile) with the analytic
    tracker and with the image tracker (every frame rendered and segmented,
    640 x 480 at 10 Hz), and on the generic radio, same seed: simulated
@@ -28,7 +30,7 @@
    Run it with ``taskset -c 0`` for the one-core rtf (the protocol then runs
    its jobs on one core too; leave taskset off for the 2-core wall time).
 
-Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV]
+Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -62,6 +64,14 @@ def one_run(tracker: str, profile: str = "epuck_board") -> tuple[float, float, s
     return result.sim_time_s, wall, result.status, result.extra["wall_s"]
 
 
+def median_run(repeat: int, tracker: str = "analytic",
+               profile: str = "epuck_board") -> tuple[float, float, str, dict[str, float]]:
+    """``one_run`` ``repeat`` times (the same run, the same result): the one with the median wall time, so
+    that one noisy minute on a shared machine does not decide a ratio."""
+    runs = sorted((one_run(tracker, profile) for _ in range(repeat)), key=lambda r: r[1])
+    return runs[len(runs) // 2]
+
+
 def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float]:
     """(runs, measured wall s, wall s for all 800 runs: measured with ``full``, else extrapolated)."""
     replicates = 100 if full else max(1, subset // 8)
@@ -71,13 +81,13 @@ def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, flo
     return summary.ran, summary.wall_s, summary.wall_s * 100 / replicates
 
 
-def in_tree(tree: Path, subset: int, jobs: int) -> dict:
+def in_tree(tree: Path, subset: int, jobs: int, repeat: int) -> dict:
     """This script's one-run and protocol figures, measured in another checkout (its own process)."""
     code = (f"import json, sys; sys.argv = ['lamp']; sys.path.insert(0, {str(tree)!r}); "
             f"sys.path.insert(0, {str(Path(__file__).parent)!r}); import lamp as bench; "
             f"bench.one_run('analytic', 'generic'); "  # untimed: loads or compiles whatever kernels that tree has
-            f"sim, wall, status, _ = bench.one_run('analytic', 'generic'); "
-            f"sim_e, wall_e, _, _ = bench.one_run('analytic'); "
+            f"sim, wall, status, _ = bench.median_run({repeat}, 'analytic', 'generic'); "
+            f"sim_e, wall_e, _, _ = bench.median_run({repeat}, 'analytic'); "
             f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
             f"print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e, ran=ran, protocol_s=total)))")
     env = {**os.environ, "PYTHONPATH": str(tree)}
@@ -91,6 +101,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--full", action="store_true", help="run all 800 runs instead of extrapolating")
     parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="the analytic-tracker runs: the median of this many (the image run: once)")
     args = parser.parse_args()
     # imported here, not at the top: ``in_tree`` imports this module in older checkouts, which may lack them
     from radio import air_compiled, range_query_compiled
@@ -100,9 +112,9 @@ def main() -> None:
                    range_query_compiled):
         kernel.warm()  # numba and the compiled kernels, once per process: not in the rates
     print(f"compiled kernels loaded in {time.perf_counter() - start:.2f} s (once per process)")
-    sim_a, wall_a, status_a, layers = one_run("analytic")
+    sim_a, wall_a, status_a, layers = median_run(args.repeat, "analytic")
     sim_i, wall_i, status_i, _ = one_run("image")
-    sim_g, wall_g, status_g, _ = one_run("analytic", "generic")
+    sim_g, wall_g, status_g, _ = median_run(args.repeat, "analytic", "generic")
     rtf_a, rtf_i, rtf_g = sim_a / wall_a, sim_i / wall_i, sim_g / wall_g
     print(f"one run, e-puck profile, analytic tracker: {sim_a:.1f} s simulated in {wall_a:.2f} s wall, "
           f"rtf {rtf_a:.0f} ({status_a})")
@@ -116,7 +128,7 @@ def main() -> None:
     print(f"analytic / image speed ratio: {rtf_a / rtf_i:.1f}; e-puck / generic: rtf {rtf_a / rtf_g:.2f}, "
           f"wall per run {wall_a / wall_g:.2f}")
     segment_query_compiled.enabled = proximity_compiled.enabled = floor_compiled.enabled = False
-    sim_p, wall_p, _, _ = one_run("analytic")
+    sim_p, wall_p, _, _ = median_run(args.repeat, "analytic")
     segment_query_compiled.enabled = proximity_compiled.enabled = floor_compiled.enabled = True
     print(f"one run, e-puck profile, IR sweeps by pymunk's queries, readings by np.interp, floor in Python (the "
           f"compiled sensing paths off): rtf "
@@ -131,7 +143,7 @@ def main() -> None:
             tree = Path(tmp) / "before"
             subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), args.before], cwd=ROOT, check=True)
             try:
-                old = in_tree(tree, args.subset, args.jobs)
+                old = in_tree(tree, args.subset, args.jobs, args.repeat)
             finally:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
         print(f"before ({args.before}): one run rtf {old['rtf']:.0f} (e-puck profile), {old['rtf_generic']:.0f} "
