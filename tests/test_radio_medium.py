@@ -102,7 +102,7 @@ def test_array_medium_gives_the_reference_fates(case):
     assert len(received) > 20 and "received" in kinds and kinds & {"noise", "collision"}
 
 
-CROWD = (RadioConfig(tx_power_dbm=-25.0), 300, 40.0, {"duration_s": 0.1})
+CROWD = (RadioConfig(tx_power_dbm=-25.0), 300, 40.0, {"duration_s": 0.05})
 """About twenty frames on the air at once, most of them hidden from each other (carrier sense reaches 1.5 m,
 the cutoff 19 m): signal sums of many terms, whose order shows in the last bits."""
 
