@@ -105,13 +105,10 @@ def main() -> None:
                         help="the analytic-tracker runs: the median of this many (the image run: once)")
     args = parser.parse_args()
     # imported here, not at the top: ``in_tree`` imports this module in older checkouts, which may lack them
-    from radio import air_compiled, range_query_compiled
-    from testbed import drive_compiled, floor_compiled, proximity_compiled, segment_query_compiled
-    start = time.perf_counter()
-    for kernel in (segment_query_compiled, proximity_compiled, floor_compiled, drive_compiled, air_compiled,
-                   range_query_compiled):
-        kernel.warm()  # numba and the compiled kernels, once per process: not in the rates
-    print(f"compiled kernels loaded in {time.perf_counter() - start:.2f} s (once per process)")
+    from runs.kernels import warm_all
+    from testbed import floor_compiled, proximity_compiled, segment_query_compiled
+    loaded_s = warm_all()  # numba and the compiled kernels, once per process: not in the rates
+    print(f"compiled kernels loaded in {loaded_s:.2f} s (once per process)")
     sim_a, wall_a, status_a, layers = median_run(args.repeat, "analytic")
     sim_i, wall_i, status_i, _ = one_run("image")
     sim_g, wall_g, status_g, _ = median_run(args.repeat, "analytic", "generic")

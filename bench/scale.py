@@ -137,9 +137,9 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
             kernel.warm()
     range_query_compiled.enabled = "compiled_range" not in undo
     air_compiled.enabled = "compiled_air" not in undo
-    if radio:
-        range_query_compiled.warm()
-        air_compiled.warm()
+    for kernel in (range_query_compiled, air_compiled):
+        if radio and kernel.enabled:
+            kernel.warm()
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
         raycast_compiled.warm()
         drive_compiled.warm()

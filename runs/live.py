@@ -58,7 +58,7 @@ from agents.wire import (
     image_attachment,
     platform_to_dict,
 )
-from radio import air_compiled
+from runs.kernels import warm_all
 from runs.results import write_json
 from runs.runner import assemble, execute, prepare, save_run
 from runs.scenarios.base import AGENT_FACTORY
@@ -66,7 +66,6 @@ from runs.view.live_source import LiveSource
 from runs.view.replay import RADIO_LINE_S, RADIO_LINES_MAX
 from runs.view.scene import arena_json, scene_of, world_state
 from runs.view.server import ViewServer
-from testbed import drive_compiled, floor_compiled, proximity_compiled, segment_query_compiled
 from testbed.tracking import FRAME_LISTENERS
 from testbed.world import WORLD_LISTENERS
 from tracker.swistrack import SwisTrackServer
@@ -574,8 +573,7 @@ def run_live(run: Any, out: Path, listen: str, agents: str = "spawn", deadline_s
     ``view_port``: also serve a page that follows the run (``runs.view``) on loopback, 0 for any free port."""
 
     connect = listen
-    for kernel in (segment_query_compiled, proximity_compiled, floor_compiled, drive_compiled, air_compiled):
-        kernel.warm()  # numba's first load (or compile) here, not in the first tick's exchange
+    warm_all()  # numba's first load (or compile) here, not in the first tick's exchange
     hub = LiveHub(listen, session_id=session_id, deadline_s=deadline_s, startup_timeout_s=startup_timeout_s,
                   user=user, password=password, config_file=config_file, mode=mode, factor=factor)
     hub.scene = scene_of(run, f"live session {hub.session_id}: {run.scenario}, run {run.run_id} (seed {run.seed})")

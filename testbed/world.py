@@ -86,8 +86,9 @@ class World:
         self._population_of: list[Any] = []
         """Robot id -> the ``Population`` that ticks it (None: its own agent, frames into ``inboxes``)."""
         self._delivery: tuple[list[Any], np.ndarray, bool] | None = None
-        """``_population_of`` as arrays for bulk delivery: the populations, and per robot id the index of its
-        population (-1: its own agent; -2: dead); rebuilt when a robot is added, joins a population or dies."""
+        """``_population_of`` as arrays for bulk delivery: the populations, per robot id the index of its
+        population (-1: its own agent; -2: dead), and whether every robot is alive in one population; rebuilt
+        when a robot is added, joins a population or dies."""
         self._control_written = np.zeros((0, 3))
         """Per robot, the control body's (vx, vy, angular velocity) last set (NaN: never)."""
         self._control_changed = np.zeros(0, np.int64)
