@@ -286,8 +286,15 @@ class World:
         self._delivery = None
 
     def poses(self) -> np.ndarray:
-        """(N, 3) array of x, y, heading."""
-        return np.array([r.pose for r in self.robots]).reshape(-1, 3)
+        """(N, 3) array of x, y, heading: each robot's ``pose``, from the physics step's one batch read
+        (``BodyTable.current``) instead of two pymunk calls a robot (the tracker, the recorder and the
+        lamp's monitor each ask ten times a second)."""
+        bodies = self.bodies
+        bodies.current(self.physics_steps)
+        out = np.empty((len(self.robots), 3))
+        out[:, :2] = bodies.positions()
+        out[:, 2] = [math.remainder(a, math.tau) for a in bodies.angles().tolist()]
+        return out
 
     # --- processes ----------------------------------------------------------------------
     def _physics(self) -> Iterator[simpy.Event]:

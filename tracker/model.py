@@ -77,10 +77,12 @@ class AnalyticTracker:
         error = self.rng.normal(0.0, p.position_sigma_m, (n, 2))
         heading_error = self.rng.normal(0.0, p.heading_sigma_rad, n)
         keep = ~drop if visible is None else ~drop & visible
-        tracks = tuple(
-            Track(int(i), float(poses[i, 0] + error[i, 0]), float(poses[i, 1] + error[i, 1]),
-                  float(poses[i, 2] + heading_error[i]) if p.heading else None, merged=bool(touching[i]))
-            for i in np.flatnonzero(keep))
+        # Plain floats from whole columns (the same sums as element by element): indexing numpy scalars
+        # robot by robot cost half the frame.
+        xs, ys = (poses[:, 0] + error[:, 0]).tolist(), (poses[:, 1] + error[:, 1]).tolist()
+        headings = (poses[:, 2] + heading_error).tolist() if p.heading else [None] * n
+        merged = touching.tolist()
+        tracks = tuple(Track(i, xs[i], ys[i], headings[i], merged=merged[i]) for i in np.flatnonzero(keep).tolist())
         frame = TrackerFrame(t_s, self.frame_number, tracks,
                              {"dropped": int(drop.sum()), "touching": int(touching.sum())})
         self.frame_number += 1
