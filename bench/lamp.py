@@ -15,7 +15,9 @@
    numba's compiled kernels are loaded (once per process, printed); one
    more run with the compiled IR queries, IR readings and floor readings off
    (``testbed.segment_query_compiled.enabled``, ``testbed.proximity_compiled.enabled``,
-   ``testbed.floor_compiled.enabled``) gives their ratio.
+   ``testbed.floor_compiled.enabled``) gives their ratio, and one with only
+   their fusion into one call per tick off (``testbed.sensing_compiled.enabled``:
+   each sensor's compiled loop called on its own) gives that one's.
 2. The protocol of runs/experiments/lamp.toml (800 runs) through the batch
    runner with ``--jobs`` processes: ``--subset`` runs spread over the whole
    grid (``subset / 8`` replicates of each combination and scheme),
@@ -106,7 +108,7 @@ def main() -> None:
     args = parser.parse_args()
     # imported here, not at the top: ``in_tree`` imports this module in older checkouts, which may lack them
     from runs.kernels import warm_all
-    from testbed import floor_compiled, proximity_compiled, segment_query_compiled
+    from testbed import floor_compiled, proximity_compiled, segment_query_compiled, sensing_compiled
     loaded_s = warm_all()  # numba and the compiled kernels, once per process: not in the rates
     print(f"compiled kernels loaded in {loaded_s:.2f} s (once per process)")
     sim_a, wall_a, status_a, layers = median_run(args.repeat, "analytic")
@@ -131,6 +133,12 @@ def main() -> None:
           f"compiled sensing paths off): rtf "
           f"{sim_p / wall_p:.0f}; compiled / pymunk {rtf_a / (sim_p / wall_p):.2f}"
           + ("" if sim_p == sim_a else " (NOT the same run: the simulated times differ)"))
+    sensing_compiled.enabled = False
+    sim_s, wall_s, _, _ = median_run(args.repeat, "analytic")
+    sensing_compiled.enabled = True
+    print(f"one run, e-puck profile, each sensor's compiled loop called on its own (sensing_compiled off): rtf "
+          f"{sim_s / wall_s:.0f}; one call / one each {rtf_a / (sim_s / wall_s):.2f}"
+          + ("" if sim_s == sim_a else " (NOT the same run: the simulated times differ)"))
     ran, wall, total = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
     print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}; 800 runs {kind}: {total:.0f} s "

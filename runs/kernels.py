@@ -17,10 +17,11 @@ from testbed import (
     proximity_compiled,
     raycast_compiled,
     segment_query_compiled,
+    sensing_compiled,
 )
 
-KERNELS = (segment_query_compiled, proximity_compiled, floor_compiled, encoders_compiled, raycast_compiled,
-           drive_compiled, range_query_compiled, air_compiled)
+KERNELS = (segment_query_compiled, proximity_compiled, floor_compiled, sensing_compiled, encoders_compiled,
+           raycast_compiled, drive_compiled, range_query_compiled, air_compiled)
 
 
 def warm_all() -> float:

@@ -6,9 +6,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import pymunk
 
 from agents.api import Action, Observation, RxFrame
+from testbed import sensing_compiled
 from testbed.arena import ROBOT, Arena
 from testbed.drive import DifferentialDrive, DriveModel, DriveTable
 from testbed.pan_tilt import PanTiltUnit
@@ -56,6 +58,9 @@ class Robot:
         self.ray_scene: RayScene | None = None
         """The world's compiled IR queries (``testbed.segment_query_compiled``); None: pymunk's, ray by ray."""
         self.leds: tuple[int, ...] | None = None
+        self.sensing_kit: tuple[np.ndarray, np.ndarray] | None = None
+        """The robot's constants packed for its compiled sensing, and the array it reads into
+        (``sensing_compiled``), made at its first tick."""
         self.pan_tilt: PanTiltUnit | None = None
         """A pan-tilt camera mount, on robots that carry one (``testbed.pan_tilt``)."""
 
@@ -70,6 +75,14 @@ class Robot:
         return bool(self.leds and any(self.leds))
 
     def observe(self, t_s: float, tick: int, rx: tuple[RxFrame, ...] = ()) -> Observation:
+        pan = None if self.pan_tilt is None else self.pan_tilt.angle_at(t_s)
+        if self.ray_scene is not None:  # every sensor in one compiled call, where it applies
+            values = sensing_compiled.readings(self, self.ray_scene)
+            if values is not None:
+                k, m = len(self.proximity.angles), len(self.floor.offsets)
+                return Observation(t_s=t_s, tick=tick, proximity=tuple(values[:k]), floor=tuple(values[k:k + m]),
+                                   wheel_steps=(int(values[k + m]), int(values[k + m + 1])), rx=rx,
+                                   camera_pan_rad=pan)
         if self.ray_scene is None:
             x, y, heading = self.pose
             distances = self.proximity.distances_m(self.space, self.body, self.query_filter)
@@ -82,7 +95,7 @@ class Robot:
             floor=tuple(self.floor.readings(self.arena, x, y, heading)),
             wheel_steps=self.encoders.counts(self.drive.wheel_angles_rad()),
             rx=rx,
-            camera_pan_rad=None if self.pan_tilt is None else self.pan_tilt.angle_at(t_s),
+            camera_pan_rad=pan,
         )
 
     def act(self, action: Action, t_s: float = 0.0) -> None:

@@ -198,6 +198,12 @@ class RayScene:
         x, y = centres[robot.id].tolist()
         return x, y, math.remainder(headings[robot.id], math.tau)
 
+    def shapes(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(every robot's disc radius, the static segments) where the space is modelled, else None."""
+        if enabled and self._is_modelled():
+            return self._radii, self._segments
+        return None
+
     def moved(self) -> None:
         """A body moved outside a physics step: read the centres again."""
         self._bodies = (-1, *self._bodies[1:])

@@ -119,21 +119,22 @@ class WheelEncoders:
         self.platform, self.rng, self.noise = platform, rng, noise
         self.draws = NormalDraws(rng)
         self.steps_per_rad = platform.spec.steps_per_revolution / math.tau
-        self.last_true = (0.0, 0.0)
-        self.slip = (0.0, 0.0)
+        self.state = np.zeros(4)
+        """Each wheel's last true rotation, then each wheel's slip (steps): one array, which the robot's
+        compiled sensing (``sensing_compiled``) updates in place as this method does."""
 
     def counts(self, wheel_angle_rad: list[float] | np.ndarray) -> tuple[int, int]:
         """Steps counted by each wheel, in plain floats (two wheels: numpy's call overhead is the cost)."""
         left, right = wheel_angle_rad
         left, right = float(left) * self.steps_per_rad, float(right) * self.steps_per_rad
+        last_left, last_right, slip_left, slip_right = self.state.tolist()
         if self.noise:
             k = self.platform.encoder_noise_steps2_per_step
-            (last_left, last_right), (slip_left, slip_right) = self.last_true, self.slip
             draw_left, draw_right = self.draws.take(2).tolist()
-            self.slip = (slip_left + math.sqrt(k * abs(left - last_left)) * draw_left,
-                         slip_right + math.sqrt(k * abs(right - last_right)) * draw_right)
-        self.last_true = (left, right)
-        return math.floor(left + self.slip[0]), math.floor(right + self.slip[1])
+            slip_left = slip_left + math.sqrt(k * abs(left - last_left)) * draw_left
+            slip_right = slip_right + math.sqrt(k * abs(right - last_right)) * draw_right
+        self.state[:] = (left, right, slip_left, slip_right)
+        return math.floor(left + slip_left), math.floor(right + slip_right)
 
 
 class RangeBearingSensor:

@@ -248,3 +248,46 @@ def test_compiled_floor_readings_are_the_python_loops_floats(monkeypatch, lines)
             assert read[0] == read[1]
             if lines and not noise and platform.floor_positions_m:  # both black and white were read
                 assert {v for values in read[0] for v in values} == {platform.floor_black, platform.floor_white}
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_a_robots_fused_sensing_gives_each_sensors_floats(monkeypatch, noise):
+    """Crowded robots crossing the boundary lines, with walls: each tick's observation from the one compiled
+    call (``sensing_compiled``) equals the sensors' own paths', readings and encoder counts as bytes, on
+    platforms with three and four floor sensors; and a robot switching between the two paths tick by tick
+    keeps the same encoder state and draws."""
+    from testbed import sensing_compiled
+    from testbed.platforms import PLATFORMS
+    checked = 0
+    for platform in (EPUCK, PLATFORMS["khepera4"]):
+        arena = Arena(area_m=(1.2, 1.2), walls=(((0.3, 0.0), (0.3, 0.25)), ((0.6, 0.6), (0.9, 0.8))), lines=True)
+        worlds = []
+        for _ in range(3):  # fused, each sensor alone, the two in turn
+            world = World(arena, seed=4, sensor_noise=noise)
+            rng = np.random.default_rng(4)
+            robots = [world.add_robot(platform, (float(x), float(y), float(h)))
+                      for x, y, h in zip(rng.uniform(-0.05, 1.25, 30), rng.uniform(-0.05, 1.25, 30),
+                                         rng.uniform(-math.pi, math.pi, 30), strict=True)]
+            for i, robot in enumerate(robots):
+                robot.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
+            worlds.append((world, robots))
+        seen = []
+        for tick, until in enumerate(np.arange(0.0, 1.5, 0.05)):
+            observations = []
+            for k, (world, robots) in enumerate(worlds):
+                world.run(float(until))
+                monkeypatch.setattr(sensing_compiled, "enabled", k == 0 or (k == 2 and tick % 2 == 0))
+                observations.append([robot.observe(float(until), tick) for robot in robots])
+            fused, alone, mixed = observations
+            seen += fused
+            for a, b, c in zip(fused, alone, mixed, strict=True):
+                assert a == b == c
+                assert (np.array(a.proximity).tobytes() == np.array(b.proximity).tobytes()
+                        and np.array(a.floor).tobytes() == np.array(b.floor).tobytes())
+                checked += 1
+        assert all(r.sensing_kit is not None for r in worlds[0][1]) and all(r.sensing_kit is None
+                                                                           for r in worlds[1][1])
+        far = platform.proximity_table[-1][1]  # the reading of a sensor that sees nothing, without noise
+        assert min(min(o.floor) for o in seen) < platform.spec.floor_line_threshold  # lines were crossed
+        assert any(v != far for o in seen for v in o.proximity)
+    assert checked == 2 * 30 * 30

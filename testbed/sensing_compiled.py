@@ -1,0 +1,168 @@
+"""One robot's control-tick sensing in one compiled call: IR sweep, IR readings, floor sensors, encoders.
+
+A robot with an agent of its own reads its sensors alone at each tick. Each
+sensor already had a compiled loop (``segment_query_compiled``,
+``proximity_compiled``, ``floor_compiled``), but each was a call of its own,
+and the Python around four calls (arguments gathered, arrays made and turned
+into lists) cost more than the loops: about 26 us of a 54 us lamp tick. This
+module calls the same loops from one compiled function, so the readings are
+their floats, and the encoders' few lines (``WheelEncoders.counts``) in the
+same operations. The normal draws stay numpy's, taken from each sensor's own
+stream as before.
+
+A robot's constants (IR geometry and lookup table, floor sensor offsets, the
+platform's floor and encoder figures, the arena's floor, which columns of the
+body state hold what) are packed once into one float array, its ``kit``
+(``kit_of``; the ``K_*`` offsets below name its fields): numba's call cost
+grows with the number of arguments, about 0.4 us each.
+
+numba's cache is keyed on each kernel's own file: after editing a loop this
+one calls (the sweep, the IR table lookup, the floor), touch this file so the
+cached copy is compiled again. ``test_a_robots_fused_sensing_gives_each_sensors_floats``
+fails on a stale copy that computes other floats.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from testbed import floor_compiled, proximity_compiled, segment_query_compiled
+from testbed.arena import Arena
+from testbed.bodies import F
+
+enabled = True
+"""Whether ``Robot.observe`` uses the one call where the space and the arena allow; benchmarks turn it off."""
+
+K_IR, K_TABLE, K_FLOOR = 0, 1, 2
+"""Counts: IR sensors, lookup-table rows, floor sensors."""
+K_RANGE, K_BLACK, K_SPAN, K_FLOOR_NOISE, K_STEPS_PER_RAD, K_ENCODER_NOISE = 3, 4, 5, 6, 7, 8
+K_LINES, K_LINE_WIDTH, K_LENGTH, K_WIDTH = 9, 10, 11, 12
+K_NOISY = 13
+"""Noise on (1) or off (0): IR, floor, encoders, at K_NOISY + 0, 1, 2."""
+K_POSITION_COL, K_ANGLE_COL, K_WHEEL_ROW = 16, 17, 18
+"""The body state's columns of position (x; y follows) and angle, and the robot's row of wheel angles."""
+K_ARRAYS = 19
+"""From here: IR (x, y, angle) per sensor, the table's (distance, reading, noise) rows, floor (x, y) offsets."""
+
+NO_DRAWS = np.zeros(2)
+_compiled = False
+
+
+def _sense(state: np.ndarray, rows: np.ndarray, own: int, heading: float, radii: np.ndarray,
+           segments: np.ndarray, kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray,
+           ir_draws: np.ndarray, floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
+    """Robot ``own``'s readings into ``out``: IR, then floor, then the two encoder counts. ``heading``: its
+    body's angle in [-pi, pi] (``Robot.pose``'s, which the floor takes); ``encoder``: the wheels' last true
+    rotations and slips (steps), updated."""
+    k, t, m = int(kit[K_IR]), int(kit[K_TABLE]), int(kit[K_FLOOR])
+    position, angle = int(kit[K_POSITION_COL]), int(kit[K_ANGLE_COL])
+    n = rows.shape[0]
+    centres = np.empty((n, 2))
+    headings = np.empty(n)
+    for i in range(n):
+        centres[i, 0], centres[i, 1] = state[rows[i], position], state[rows[i], position + 1]
+        headings[i] = state[rows[i], angle]
+    ir = kit[K_ARRAYS:K_ARRAYS + 3 * k].reshape(k, 3)
+    table = kit[K_ARRAYS + 3 * k:K_ARRAYS + 3 * k + 3 * t].reshape(t, 3)
+    floor = kit[K_ARRAYS + 3 * k + 3 * t:K_ARRAYS + 3 * k + 3 * t + 2 * m].reshape(m, 2)
+    range_m = kit[K_RANGE]
+    if k:
+        distances = segment_query_compiled._sweep(own, centres, headings, ir[:, :2], ir[:, 2], range_m, radii,
+                                                  segments)
+        out[:k] = proximity_compiled._readings(distances, range_m, table[:, 0], table[:, 1], table[:, 2],
+                                               ir_draws, kit[K_NOISY] != 0.0)
+    if m:
+        out[k:k + m] = floor_compiled._readings(centres[own, 0], centres[own, 1], math.cos(heading),
+                                                math.sin(heading), floor, kit[K_BLACK], kit[K_SPAN],
+                                                kit[K_LINES] != 0.0, kit[K_LINE_WIDTH], kit[K_LENGTH],
+                                                kit[K_WIDTH], floor_draws, kit[K_FLOOR_NOISE],
+                                                kit[K_NOISY + 1] != 0.0)
+    wheel = int(kit[K_WHEEL_ROW])
+    steps = kit[K_STEPS_PER_RAD]
+    for j in range(2):  # WheelEncoders.counts, wheel by wheel
+        true = wheel_angle_rad[wheel, j] * steps
+        if kit[K_NOISY + 2] != 0.0:
+            moved = abs(true - encoder[j])
+            encoder[2 + j] = encoder[2 + j] + math.sqrt(kit[K_ENCODER_NOISE] * moved) * encoder_draws[j]
+        encoder[j] = true
+        out[k + m + j] = math.floor(true + encoder[2 + j])
+
+
+def kit_of(robot, arena, position_col: int, angle_col: int) -> np.ndarray:
+    """``robot``'s constants for ``_sense``, packed (the ``K_*`` offsets)."""
+    proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
+    p = robot.platform
+    table = np.asarray(p.proximity_table, float).reshape(-1, 3)
+    ir = np.column_stack([proximity.offsets_array, proximity.angles_array]).reshape(-1, 3)
+    head = np.zeros(K_ARRAYS)
+    head[K_IR], head[K_TABLE], head[K_FLOOR] = len(ir), len(table), len(floor.offsets)
+    head[K_RANGE], head[K_BLACK], head[K_SPAN] = proximity.range_m, p.floor_black, p.floor_white - p.floor_black
+    head[K_FLOOR_NOISE], head[K_STEPS_PER_RAD] = p.floor_relative_noise, encoders.steps_per_rad
+    head[K_ENCODER_NOISE] = p.encoder_noise_steps2_per_step
+    head[K_LINES], head[K_LINE_WIDTH] = bool(arena.lines), arena.line_width_m
+    head[K_LENGTH], head[K_WIDTH] = arena.area_m
+    head[K_NOISY:K_NOISY + 3] = proximity.noise, floor.noise, encoders.noise
+    head[K_POSITION_COL], head[K_ANGLE_COL], head[K_WHEEL_ROW] = position_col, angle_col, robot.drive.index
+    return np.concatenate([head, ir.ravel(), table.ravel(), floor.offsets_array.ravel()])
+
+
+def readings(robot, scene) -> list[float] | None:
+    """``robot``'s IR readings, floor readings and two encoder counts, in one list (as ``Robot.observe``'s
+    three sensors give them, the counts as floats); None where the one call does not apply: ``scene``
+    (the world's ``RayScene``) does not model the space, the arena has a floor of its own, or a kernel
+    is switched off (``Robot.observe`` then asks each sensor)."""
+    if not (enabled and segment_query_compiled.enabled and proximity_compiled.enabled and floor_compiled.enabled):
+        return None
+    shapes = scene.shapes()
+    if shapes is None or not robot.proximity.angles or type(robot.arena).reflectance_at is not Arena.reflectance_at:
+        return None
+    world = scene.world
+    bodies = world.bodies
+    state = bodies.current(world.physics_steps)
+    kit = robot.sensing_kit
+    if kit is None:
+        kit = robot.sensing_kit = (kit_of(robot, robot.arena, bodies.col[F.POSITION], bodies.col[F.ANGLE]),
+                                   np.zeros(len(robot.proximity.angles) + len(robot.floor.offsets) + 2))
+    values, out = kit
+    rows = bodies.rows
+    heading = math.remainder(state[rows[robot.id], int(values[K_ANGLE_COL])], math.tau)
+    proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
+    sense(state, rows, robot.id, heading, *shapes, values, robot.drive.table.arrays().wheel_angle_rad,
+          encoders.state, proximity.draws.take(len(proximity.angles)) if proximity.noise else proximity._no_draws,
+          floor.draws.take(len(floor.offsets)) if floor.noise else floor._no_draws,
+          encoders.draws.take(2) if encoders.noise else NO_DRAWS, out)
+    return out.tolist()
+
+
+def _compile() -> None:
+    global _sense, _compiled
+    from numba import njit
+
+    for kernel in (segment_query_compiled, proximity_compiled, floor_compiled):  # the loops _sense calls
+        if not kernel._compiled:
+            kernel._compile()
+    _sense = njit(cache=True)(_sense)
+    _compiled = True
+
+
+def sense(state: np.ndarray, rows: np.ndarray, own: int, heading: float, radii: np.ndarray, segments: np.ndarray,
+          kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray, ir_draws: np.ndarray,
+          floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
+    if not _compiled:
+        _compile()
+    _sense(state, rows, own, heading, radii, segments, kit, wheel_angle_rad, encoder, ir_draws, floor_draws,
+           encoder_draws, out)
+
+
+def warm() -> None:
+    """Compile, or load from the cache, now rather than at the first tick."""
+    kit = np.zeros(K_ARRAYS + 3 + 6 + 2)
+    kit[K_IR] = kit[K_FLOOR] = 1
+    kit[K_TABLE] = 2
+    kit[K_POSITION_COL], kit[K_ANGLE_COL] = 1, 0
+    kit[K_ARRAYS + 3:K_ARRAYS + 9] = (0.0, 3.0, 0.1, 0.07, 1.0, 0.1)  # the table: two rows
+    state, segments = np.zeros((2, 6)), np.array([[0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.01]])
+    sense(state, np.arange(2), 0, 0.0, np.full(2, 0.1), segments, kit, np.zeros((2, 2)), np.zeros(4), np.zeros(1),
+          np.zeros(1), np.zeros(2), np.zeros(4))
