@@ -62,24 +62,36 @@ def filled_slots(others: list[tuple[float, float]], slots: list[Slot], fill_tole
     return [min(map(math.dist, others, repeat((s.x_m, s.y_m), n))) < fill_tolerance_m for s in slots]
 
 
-def allocate(me: tuple[float, float], others: list[tuple[float, float]], slots: list[Slot],
-             fill_tolerance_m: float, filled: list[bool] | None = None) -> Slot | None:
-    """Layered nearest-neighbour allocation from one robot's point of view (``filled``: ``filled_slots`` of
-    ``others``, if known already)."""
-    if not slots:
-        return None
-    if filled is None:
-        filled = filled_slots(others, slots, fill_tolerance_m)
+def open_slots(slots: list[Slot], filled: list[bool]) -> list[Slot]:
+    """The unfilled slots of the lowest layer not yet complete, in their order: what a robot may take. Like
+    ``filled``, it changes only when a packet brings new positions."""
     open_layers = [s.layer for s, f in zip(slots, filled, strict=True) if not f]
     if not open_layers:
-        return None  # every position is taken by someone else
+        return []  # every position is taken by someone else
     current = min(open_layers)
+    return [s for s, f in zip(slots, filled, strict=True) if s.layer == current and not f]
+
+
+def allocate(me: tuple[float, float], others: list[tuple[float, float]], slots: list[Slot],
+             fill_tolerance_m: float, filled: list[bool] | None = None,
+             candidates: list[Slot] | None = None) -> Slot | None:
+    """Layered nearest-neighbour allocation from one robot's point of view (``filled``: ``filled_slots`` of
+    ``others``, and ``candidates``: ``open_slots`` of those, if known already)."""
+    if not slots:
+        return None
+    if candidates is None:
+        if filled is None:
+            filled = filled_slots(others, slots, fill_tolerance_m)
+        candidates = open_slots(slots, filled)
+    if not candidates:
+        return None
+    distances = [math.dist(me, (s.x_m, s.y_m)) for s in candidates]
     # Holding an available position nobody else fills: stay on it.
-    for s, f in zip(slots, filled, strict=True):
-        if s.layer <= current and not f and math.dist(me, (s.x_m, s.y_m)) < fill_tolerance_m:
+    for s, d in zip(candidates, distances, strict=True):
+        if d < fill_tolerance_m:
             return s
-    candidates = [s for s, f in zip(slots, filled, strict=True) if s.layer == current and not f]
-    return min(candidates, key=lambda s: (math.dist(me, (s.x_m, s.y_m)), s.x_m, s.y_m))
+    best = min(range(len(candidates)), key=lambda k: (distances[k], candidates[k].x_m, candidates[k].y_m))
+    return candidates[best]
 
 
 @dataclass(frozen=True)
@@ -140,7 +152,7 @@ class LampAgent:
         self.last_turn_t = 0.0
         self.command = 0
         self.others: list[tuple[float, float]] = []
-        self._filled: tuple[list[Slot], list[bool]] | None = None
+        self._filled: tuple[list[Slot], list[bool], list[Slot]] | None = None
         self.last_sequence: int | None = None
         self.last_packet_t = 0.0
         self.to_relay: list[bytes] = []
@@ -227,8 +239,9 @@ class LampAgent:
             self.target = None
             return self._random_walk(obs)
         if self._filled is None or self._filled[0] is not slots:
-            self._filled = (slots, filled_slots(self.others, slots, self.fill_tolerance_m))
-        self.target = allocate((self.x, self.y), self.others, slots, self.fill_tolerance_m, self._filled[1])
+            filled = filled_slots(self.others, slots, self.fill_tolerance_m)
+            self._filled = (slots, filled, open_slots(slots, filled))
+        self.target = allocate((self.x, self.y), self.others, slots, self.fill_tolerance_m, *self._filled[1:])
         if self.target is None:
             return (0.0, 0.0)
         dx, dy = self.target.x_m - self.x, self.target.y_m - self.y
