@@ -129,10 +129,12 @@ def readings(robot, scene) -> list[float] | None:
     rows = bodies.rows
     heading = math.remainder(state[rows[robot.id], int(values[K_ANGLE_COL])], math.tau)
     proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
-    sense(state, rows, robot.id, heading, *shapes, values, robot.drive.table.arrays().wheel_angle_rad,
-          encoders.state, proximity.draws.take(len(proximity.angles)) if proximity.noise else proximity._no_draws,
-          floor.draws.take(len(floor.offsets)) if floor.noise else floor._no_draws,
-          encoders.draws.take(2) if encoders.noise else NO_DRAWS, out)
+    if not _compiled:
+        _compile()
+    _sense(state, rows, robot.id, heading, *shapes, values, robot.drive.table.arrays().wheel_angle_rad,
+           encoders.state, proximity.draws.take(len(proximity.angles)) if proximity.noise else proximity._no_draws,
+           floor.draws.take(len(floor.offsets)) if floor.noise else floor._no_draws,
+           encoders.draws.take(2) if encoders.noise else NO_DRAWS, out)
     return out.tolist()
 
 
