@@ -69,7 +69,7 @@ import time
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import air_compiled, medium, range_query_compiled  # noqa: E402
+from radio import air_compiled, links_compiled, medium, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -120,7 +120,7 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
 
 
 UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near", "compiled", "compiled_range",
-        "compiled_air", "compiled_sensing")
+        "compiled_air", "compiled_sensing", "compiled_links")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
@@ -137,7 +137,8 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
             kernel.warm()
     range_query_compiled.enabled = "compiled_range" not in undo
     air_compiled.enabled = "compiled_air" not in undo
-    for kernel in (range_query_compiled, air_compiled):
+    links_compiled.enabled = "compiled_links" not in undo
+    for kernel in (range_query_compiled, air_compiled, links_compiled):
         if radio and kernel.enabled:
             kernel.warm()
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
@@ -308,6 +309,9 @@ def main() -> None:
     table = subprocess_one(args.table, "population", True, 2.0)
     print(f"saturated table: {args.table} robots, radio on, 2 s: rtf {table['rtf']:.3f}, "
           f"{table['receivers_per_frame']:.0f} receivers per beacon")
+    off = subprocess_one(args.table, "population", True, 2.0, ("compiled_links",))
+    print(f"  saturated table: rtf {table['rtf']:.3f}, without compiled_links (each sender's first draw of its "
+          f"links in numpy) {off['rtf']:.3f}, ratio {table['rtf'] / off['rtf']:.2f}")
     small = next((r for r in rows if r["n"] == min(args.robots) and r["interface"] == "population"
                   and not r["radio"]), None)
     small_rtf = small["rtf"] if small is not None else float("nan")

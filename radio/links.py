@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from radio import links_compiled
+
 
 def keyed_normal(seed: int, *key: int) -> float:
     """A standard normal determined by ``seed`` and ``key`` alone."""
@@ -81,6 +83,8 @@ class KeyedStates:
             h = next(consts)
             value = ((tag & _MASK) ^ h) * ((h * _MULT_A) & _MASK) & _MASK
             pool[dst] = self._mix(pool[dst], value ^ (value >> 16))
+        if links_compiled.enabled:  # the same arithmetic, link by link in one compiled loop
+            return links_compiled.states(pool, self.key_consts[4:], a, b)
         n = len(a)
         pool = [np.full(n, v, np.uint32) for v in pool]
         mix_l, mix_r, shift = np.uint32(_MIX_L), np.uint32(_MIX_R), np.uint32(16)

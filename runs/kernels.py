@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-from radio import air_compiled, range_query_compiled
+from radio import air_compiled, links_compiled, range_query_compiled
 from testbed import (
     drive_compiled,
     encoders_compiled,
@@ -21,7 +21,7 @@ from testbed import (
 )
 
 KERNELS = (segment_query_compiled, proximity_compiled, floor_compiled, sensing_compiled, encoders_compiled,
-           raycast_compiled, drive_compiled, range_query_compiled, air_compiled)
+           raycast_compiled, drive_compiled, range_query_compiled, air_compiled, links_compiled)
 
 
 def warm_all() -> float:

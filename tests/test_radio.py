@@ -191,9 +191,12 @@ def test_shadowing_is_static_per_link_and_symmetric():
     assert np.std(values) == pytest.approx(4.0, rel=0.15)
 
 
-def test_batched_link_draws_equal_seed_sequence_draws():
+@pytest.mark.parametrize("compiled", [True, False])
+def test_batched_link_draws_equal_seed_sequence_draws(monkeypatch, compiled):
+    from radio import links_compiled
     from radio.links import KeyedStates, keyed_normal
 
+    monkeypatch.setattr(links_compiled, "enabled", compiled)
     for seed in (0, 7, 2**40 + 3, 2**63 - 1):
         a, b = np.array([0, 1, 9999, 65535, 3]), np.array([3, 4, 10000, 1, 2**32 + 5])
         states = KeyedStates(seed).states(1, a, b)
@@ -203,6 +206,25 @@ def test_batched_link_draws_equal_seed_sequence_draws():
         np.testing.assert_allclose(KeyedStates(seed).normals(1, a, b),  # log and cos: numpy's, not math's
                                    [keyed_normal(seed, 1, int(x), int(y)) for x, y in zip(a, b, strict=True)],
                                    rtol=1e-14, atol=0)
+
+
+def test_compiled_link_states_are_numpys_bit_for_bit(monkeypatch):
+    """SeedSequence's mixing link by link (``links_compiled``) against the whole-array uint32 arithmetic, on
+    100,000 keys per seed (ids up to 2^32 + a few, whose low 32 bits count)."""
+    from radio import links_compiled
+    from radio.links import KeyedStates
+
+    rng = np.random.default_rng(11)
+    for seed in (0, 3, 2**33 + 1, 2**64 - 1, 2**80 + 9):
+        keyed = KeyedStates(seed)
+        a, b = rng.integers(0, 2**32 + 10, 100_000), rng.integers(0, 70_000, 100_000)
+        for tag in (1, 2):
+            compiled = keyed.states(tag, a, b)
+            monkeypatch.setattr(links_compiled, "enabled", False)
+            reference = keyed.states(tag, a, b)
+            monkeypatch.setattr(links_compiled, "enabled", True)
+            assert all(x.dtype == y.dtype and x.tobytes() == y.tobytes()
+                       for x, y in zip(compiled, reference, strict=True))
 
 
 def test_range_query_with_a_position_table_equals_position_callables():
