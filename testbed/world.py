@@ -203,8 +203,11 @@ class World:
         self._delivery = None
 
     def _robot_carried(self, robot: Robot) -> None:
+        """A body moved outside a physics step: everything read once per step reads it again, the radio's
+        antenna positions too (a frame sent before the next step leaves from where the robot was put)."""
         self.bodies.moved()
         self.ray_scene.moved()
+        self._radio_stamp = None
 
     def add_sensor(self, robot: Robot, field: str, read: Callable[[float], Any]) -> None:
         """Fill ``Observation.<field>`` of ``robot`` with ``read(t_s)`` at every control tick."""

@@ -291,3 +291,18 @@ def test_a_robots_fused_sensing_gives_each_sensors_floats(monkeypatch, noise):
         assert min(min(o.floor) for o in seen) < platform.spec.floor_line_threshold  # lines were crossed
         assert any(v != far for o in seen for v in o.proximity)
     assert checked == 2 * 30 * 30
+
+
+def test_a_carried_robot_transmits_from_where_it_was_put():
+    """``carry_to`` between two physics steps: the radio's range query sees the robot where it now stands
+    (its positions are read once per step, and again after a carry)."""
+    from radio.config import RadioConfig
+    from runs.scenarios.base import attach_radio
+    world = World(Arena(area_m=(30.0, 1.0)), seed=1)
+    robots = [world.add_robot(EPUCK, (x, 0.5, 0.0)) for x in (0.2, 0.4, 29.0)]
+    network = attach_radio(world, RadioConfig(tx_power_dbm=-25.0))
+    world.run(0.05)
+    near_before, _ = network.medium.in_range(robots[0].id)
+    robots[2].carry_to((0.6, 0.5, 0.0))  # from 29 m away to beside the others, between two steps
+    near_after, _ = network.medium.in_range(robots[0].id)
+    assert near_before == [robots[1].id] and near_after == [robots[1].id, robots[2].id]
