@@ -48,6 +48,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import simpy
@@ -136,6 +137,10 @@ lifted the floor, and the lowest SINR seen."""
 
 
 class Medium:
+    air_kernels: ClassVar[bool] = True
+    """Whether this medium may run ``radio.air_compiled``'s kernels (the reference medium never does, and so
+    does not load numba to check them)."""
+
     def __init__(self, env: simpy.Environment, config: RadioConfig, shadowing: Shadowing,
                  errors: np.random.Generator, fading: np.random.Generator,
                  on_fate: Callable[[Frame, int, str, float, float], None],
@@ -184,7 +189,8 @@ class Medium:
         self._air_order = np.zeros((2, 8), np.int64)
         """The slots (row 0) and ids (row 1) of the transmissions on the air, in start order, in its first
         ``len(self.active)`` columns."""
-        self.compiled = air_compiled.enabled and config.error_model == "oqpsk" and air_compiled.equals_numpy()
+        self.compiled = (self.air_kernels and air_compiled.enabled and config.error_model == "oqpsk"
+                         and air_compiled.equals_numpy())
         """Whether the signal sums, SINR segments and fates run compiled (``radio.air_compiled``: the same
         floats); then every sum visits every transmission on the air, and ``AirNear`` is not kept."""
         self._travel_m = 0.0

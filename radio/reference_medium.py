@@ -51,6 +51,8 @@ class NodeState:
 class ReferenceMedium(Medium):
     """Always calls ``on_fate`` for each loss, in order (``on_fates`` is not used)."""
 
+    air_kernels = False
+
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.state: dict[int, NodeState] = {}
