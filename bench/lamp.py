@@ -10,8 +10,10 @@
    the wall time by layer (physics: drive and pymunk steps at 100 Hz;
    control: the ten robots' sensing, agent and actuation at 15.6 Hz; the
    rest: tracker, radio, monitors and SimPy), and the rtf each layer alone
-   would allow. A lossy radio makes runs longer in simulated time (robots
-   wait for fixes), not slower per simulated second. The runs start after
+   would allow; and within them the agents' own ``step`` and pymunk's
+   ``Space.step``, the part no speed-up of the testbed's own code removes.
+   A lossy radio makes runs longer in simulated time (robots wait for
+   fixes), not slower per simulated second. The runs start after
    numba's compiled kernels are loaded (once per process, printed); one
    more run with the compiled IR queries, IR readings and floor readings off
    (``testbed.segment_query_compiled.enabled``, ``testbed.proximity_compiled.enabled``,
@@ -58,12 +60,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def one_run(tracker: str, profile: str = "epuck_board") -> tuple[float, float, str, dict[str, float]]:
+    """(simulated s, wall s, status, wall s by layer; within them, ``agents`` and ``pymunk`` where the tree
+    measures them)."""
     params = LampParams(first="triangle", second="circle", tracker=tracker, radio_profile=profile)
     run = RunSpec("0000", 0, "lamp", 0, run_seed(2002, 0), 640.0, params, RecordSpec(trajectories=False))
     start = time.perf_counter()
     result = LAMP.run(run)
     wall = time.perf_counter() - start
-    return result.sim_time_s, wall, result.status, result.extra["wall_s"]
+    return result.sim_time_s, wall, result.status, {**result.extra["wall_s"], **result.extra.get("within_s", {})}
 
 
 def median_run(repeat: int, tracker: str = "analytic",
@@ -117,9 +121,13 @@ def main() -> None:
     rtf_a, rtf_i, rtf_g = sim_a / wall_a, sim_i / wall_i, sim_g / wall_g
     print(f"one run, e-puck profile, analytic tracker: {sim_a:.1f} s simulated in {wall_a:.2f} s wall, "
           f"rtf {rtf_a:.0f} ({status_a})")
+    within = {k: layers.pop(k) for k in ("agents", "pymunk")}
     layers["rest"] = wall_a - sum(layers.values())
     print("  by layer: " + ", ".join(f"{k} {v:.2f} s (alone rtf {sim_a / v:.0f})" for k, v in layers.items())
-          + f"; rtf 3000 needs the whole run in {sim_a / 3000 * 1000:.0f} ms")
+          + f"; rtf 200 needs the whole run in {sim_a / 200:.2f} s")
+    print(f"  within them: the agents' own step {within['agents']:.2f} s and pymunk's Space.step "
+          f"{within['pymunk']:.2f} s: with nothing else, these two alone allow rtf "
+          f"{sim_a / (within['agents'] + within['pymunk']):.0f}")
     print(f"one run, e-puck profile, image tracker:    {sim_i:.1f} s simulated in {wall_i:.2f} s wall, "
           f"rtf {rtf_i:.1f} ({status_i})")
     print(f"one run, generic radio, analytic tracker:  {sim_g:.1f} s simulated in {wall_g:.2f} s wall, "

@@ -73,6 +73,10 @@ class World:
         self.physics_wall_s = 0.0
         """Wall time spent in the physics step (drive, pymunk, odometer): for benchmarks, never for results."""
         self.control_wall_s = 0.0
+        self.agent_wall_s = 0.0
+        """Of ``control_wall_s``, the agents' own ``step`` calls: what no speed-up of the testbed removes."""
+        self.pymunk_wall_s = 0.0
+        """Of ``physics_wall_s``, pymunk's ``Space.step`` alone."""
         """Wall time in per-robot control ticks (sensing, agent, actuation, radio sends): for benchmarks."""
         self.movables = arena.build(self.space)
         self.ray_scene = RayScene(self)
@@ -318,7 +322,7 @@ class World:
         self.bodies.current(self.physics_steps)
         self.bodies.write_controls(*self.drives.control_velocities(self.bodies.angles()))
         self.drives.turn(dt)
-        self.space.step(dt)
+        self._step_space(dt)
         self.physics_steps += 1
         self.bodies.current(self.physics_steps)
         v = self.bodies.velocities()
@@ -342,7 +346,7 @@ class World:
             bodies.push_bodies(*self.drives.traction_forces(bodies.angles(), v, bodies.angular_velocities(), dt))
             self.drives.turn(dt)
             self.odometer_m[:] += np.hypot(v[:, 0], v[:, 1]) * dt
-        self.space.step(dt)
+        self._step_space(dt)
         self.physics_steps += 1
 
     def _drive_each(self, dt: float) -> None:
@@ -365,13 +369,18 @@ class World:
             control = robots[i].drive.control
             control.velocity = (vx, vy)
             control.angular_velocity = angular
-        self.space.step(dt)
+        self._step_space(dt)
         self.physics_steps += 1
         state = bodies.current(self.physics_steps)
         if drive_compiled.hypot_is_pythons():
             drive_compiled.add_distances(state, bodies.rows, bodies.motion_cols[1], self.odometer_m, dt)
         else:
             self.odometer_m[:] += [math.hypot(vx, vy) * dt for vx, vy in bodies.velocities().tolist()]
+
+    def _step_space(self, dt: float) -> None:
+        start = time.perf_counter()
+        self.space.step(dt)
+        self.pymunk_wall_s += time.perf_counter() - start
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(phase_s)
@@ -383,7 +392,9 @@ class World:
             obs = robot.observe(self.env.now, tick, rx)
             if robot.id in self.extra_sensors:
                 obs = replace(obs, **{k: read(self.env.now) for k, read in self.extra_sensors[robot.id].items()})
+            stepped = time.perf_counter()
             action: Action = agent.step(obs)
+            self.agent_wall_s += time.perf_counter() - stepped
             robot.act(action, self.env.now)
             for frame in action.tx:
                 if self.radio is None:

@@ -431,7 +431,8 @@ class LampScenario:
                          trajectories=recorder.rows() if run.record.trajectories else None,
                          messages=network.messages if run.record.messages else None,
                          message_columns=MESSAGE_COLUMNS, sim_time_s=world.env.now,
-                         extra={"wall_s": {"physics": world.physics_wall_s, "control": world.control_wall_s}})
+                         extra={"wall_s": {"physics": world.physics_wall_s, "control": world.control_wall_s},
+                                "within_s": {"agents": world.agent_wall_s, "pymunk": world.pymunk_wall_s}})
 
 
 LAMP = LampScenario()
