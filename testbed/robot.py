@@ -58,9 +58,9 @@ class Robot:
         self.ray_scene: RayScene | None = None
         """The world's compiled IR queries (``testbed.segment_query_compiled``); None: pymunk's, ray by ray."""
         self.leds: tuple[int, ...] | None = None
-        self.sensing_kit: tuple[np.ndarray, np.ndarray] | None = None
-        """The robot's constants packed for its compiled sensing, and the array it reads into
-        (``sensing_compiled``), made at its first tick."""
+        self.sensing_kit: tuple[np.ndarray, np.ndarray, tuple[bool, bool, bool]] | None = None
+        """The robot's constants packed for its compiled sensing, the array it reads into, and the sensors'
+        noise switches they were made with (``sensing_compiled``), made at its first tick."""
         self.pan_tilt: PanTiltUnit | None = None
         """A pan-tilt camera mount, on robots that carry one (``testbed.pan_tilt``)."""
 

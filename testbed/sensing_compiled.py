@@ -121,14 +121,15 @@ def readings(robot, scene) -> list[float] | None:
     world = scene.world
     bodies = world.bodies
     state = bodies.current(world.physics_steps)
+    proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
+    noise = (proximity.noise, floor.noise, encoders.noise)
     kit = robot.sensing_kit
-    if kit is None:
+    if kit is None or kit[2] != noise:  # made at the first tick, and again if a sensor's noise was switched
         kit = robot.sensing_kit = (kit_of(robot, robot.arena, bodies.col[F.POSITION], bodies.col[F.ANGLE]),
-                                   np.zeros(len(robot.proximity.angles) + len(robot.floor.offsets) + 2))
-    values, out = kit
+                                   np.zeros(len(proximity.angles) + len(floor.offsets) + 2), noise)
+    values, out, _ = kit
     rows = bodies.rows
     heading = math.remainder(state[rows[robot.id], int(values[K_ANGLE_COL])], math.tau)
-    proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
     if not _compiled:
         _compile()
     _sense(state, rows, robot.id, heading, *shapes, values, robot.drive.table.arrays().wheel_angle_rad,

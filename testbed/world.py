@@ -73,11 +73,11 @@ class World:
         self.physics_wall_s = 0.0
         """Wall time spent in the physics step (drive, pymunk, odometer): for benchmarks, never for results."""
         self.control_wall_s = 0.0
+        """Wall time in per-robot control ticks (sensing, agent, actuation, radio sends): for benchmarks."""
         self.agent_wall_s = 0.0
         """Of ``control_wall_s``, the agents' own ``step`` calls: what no speed-up of the testbed removes."""
         self.pymunk_wall_s = 0.0
         """Of ``physics_wall_s``, pymunk's ``Space.step`` alone."""
-        """Wall time in per-robot control ticks (sensing, agent, actuation, radio sends): for benchmarks."""
         self.movables = arena.build(self.space)
         self.ray_scene = RayScene(self)
         """Per-robot IR sweeps through compiled Chipmunk queries where the space allows (the robots' own)."""

@@ -254,8 +254,8 @@ def test_compiled_floor_readings_are_the_python_loops_floats(monkeypatch, lines)
 def test_a_robots_fused_sensing_gives_each_sensors_floats(monkeypatch, noise):
     """Crowded robots crossing the boundary lines, with walls: each tick's observation from the one compiled
     call (``sensing_compiled``) equals the sensors' own paths', readings and encoder counts as bytes, on
-    platforms with three and four floor sensors; and a robot switching between the two paths tick by tick
-    keeps the same encoder state and draws."""
+    platforms with three and four floor sensors, with floor and encoder noise switched halfway; and a robot
+    switching between the two paths tick by tick keeps the same encoder state and draws."""
     from testbed import sensing_compiled
     from testbed.platforms import PLATFORMS
     checked = 0
@@ -276,6 +276,9 @@ def test_a_robots_fused_sensing_gives_each_sensors_floats(monkeypatch, noise):
             observations = []
             for k, (world, robots) in enumerate(worlds):
                 world.run(float(until))
+                if tick == 15:  # a sensor's noise switched in the middle of the run
+                    for robot in robots:
+                        robot.floor.noise = robot.encoders.noise = not noise
                 monkeypatch.setattr(sensing_compiled, "enabled", k == 0 or (k == 2 and tick % 2 == 0))
                 observations.append([robot.observe(float(until), tick) for robot in robots])
             fused, alone, mixed = observations
