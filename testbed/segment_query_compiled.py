@@ -186,7 +186,7 @@ class RayScene:
         if enabled and proximity.angles and self._is_modelled():
             if not _compiled:
                 _compile()
-            _, centres, headings = self._body_state()
+            _, centres, headings = self.body_state()
             return _sweep(robot.id, centres, headings, proximity.offsets_array, proximity.angles_array,
                           proximity.range_m, self._radii, self._segments)
         return proximity.distances_m(robot.space, robot.body, robot.query_filter)
@@ -194,7 +194,7 @@ class RayScene:
     def pose(self, robot: Any) -> tuple[float, float, float]:
         """``robot.pose`` (x, y, heading in [-pi, pi]) from the world's one read per physics step: the same
         floats, without pymunk's two attribute calls."""
-        _, centres, headings = self._body_state()
+        _, centres, headings = self.body_state()
         x, y = centres[robot.id].tolist()
         return x, y, math.remainder(headings[robot.id], math.tau)
 
@@ -246,7 +246,7 @@ class RayScene:
         self.moved()
         return discs == len(world.robots)  # every robot's disc is in the space (the sweep tests them all)
 
-    def _body_state(self) -> tuple[int, np.ndarray, np.ndarray]:
+    def body_state(self) -> tuple[int, np.ndarray, np.ndarray]:
         """(physics step, every robot's centre, its heading), from the world's one read per step."""
         world = self.world
         if self._bodies[0] != world.physics_steps or len(self._bodies[2]) != len(world.robots):

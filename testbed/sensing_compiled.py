@@ -10,9 +10,11 @@ their floats, and the encoders' few lines (``WheelEncoders.counts``) in the
 same operations. The normal draws stay numpy's, taken from each sensor's own
 stream as before.
 
-A robot's constants (IR geometry and lookup table, floor sensor offsets, the
-platform's floor and encoder figures, the arena's floor, which columns of the
-body state hold what) are packed once into one float array, its ``kit``
+Every robot's centre and heading come from the scene's one gather per
+physics step (``RayScene.body_state``), which the sweep alone used too. A
+robot's constants (IR geometry and lookup table, floor sensor offsets, the
+platform's floor and encoder figures, the arena's floor, its row of wheel
+angles) are packed once into one float array, its ``kit``
 (``kit_of``; the ``K_*`` offsets below name its fields): numba's call cost
 grows with the number of arguments, about 0.4 us each.
 
@@ -30,7 +32,6 @@ import numpy as np
 
 from testbed import floor_compiled, proximity_compiled, segment_query_compiled
 from testbed.arena import Arena
-from testbed.bodies import F
 
 enabled = True
 """Whether ``Robot.observe`` uses the one call where the space and the arena allow; benchmarks turn it off."""
@@ -41,29 +42,23 @@ K_RANGE, K_BLACK, K_SPAN, K_FLOOR_NOISE, K_STEPS_PER_RAD, K_ENCODER_NOISE = 3, 4
 K_LINES, K_LINE_WIDTH, K_LENGTH, K_WIDTH = 9, 10, 11, 12
 K_NOISY = 13
 """Noise on (1) or off (0): IR, floor, encoders, at K_NOISY + 0, 1, 2."""
-K_POSITION_COL, K_ANGLE_COL, K_WHEEL_ROW = 16, 17, 18
-"""The body state's columns of position (x; y follows) and angle, and the robot's row of wheel angles."""
-K_ARRAYS = 19
+K_WHEEL_ROW = 16
+"""The robot's row of wheel angles."""
+K_ARRAYS = 17
 """From here: IR (x, y, angle) per sensor, the table's (distance, reading, noise) rows, floor (x, y) offsets."""
 
 NO_DRAWS = np.zeros(2)
 _compiled = False
 
 
-def _sense(state: np.ndarray, rows: np.ndarray, own: int, heading: float, radii: np.ndarray,
+def _sense(own: int, centres: np.ndarray, headings: np.ndarray, heading: float, radii: np.ndarray,
            segments: np.ndarray, kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray,
            ir_draws: np.ndarray, floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
-    """Robot ``own``'s readings into ``out``: IR, then floor, then the two encoder counts. ``heading``: its
-    body's angle in [-pi, pi] (``Robot.pose``'s, which the floor takes); ``encoder``: the wheels' last true
-    rotations and slips (steps), updated."""
+    """Robot ``own``'s readings into ``out``: IR, then floor, then the two encoder counts. ``centres`` and
+    ``headings``: every robot's, as the sweep takes them (``RayScene``); ``heading``: the robot's in
+    [-pi, pi] (``Robot.pose``'s, which the floor takes); ``encoder``: the wheels' last true rotations and
+    slips (steps), updated."""
     k, t, m = int(kit[K_IR]), int(kit[K_TABLE]), int(kit[K_FLOOR])
-    position, angle = int(kit[K_POSITION_COL]), int(kit[K_ANGLE_COL])
-    n = rows.shape[0]
-    centres = np.empty((n, 2))
-    headings = np.empty(n)
-    for i in range(n):
-        centres[i, 0], centres[i, 1] = state[rows[i], position], state[rows[i], position + 1]
-        headings[i] = state[rows[i], angle]
     ir = kit[K_ARRAYS:K_ARRAYS + 3 * k].reshape(k, 3)
     table = kit[K_ARRAYS + 3 * k:K_ARRAYS + 3 * k + 3 * t].reshape(t, 3)
     floor = kit[K_ARRAYS + 3 * k + 3 * t:K_ARRAYS + 3 * k + 3 * t + 2 * m].reshape(m, 2)
@@ -90,7 +85,7 @@ def _sense(state: np.ndarray, rows: np.ndarray, own: int, heading: float, radii:
         out[k + m + j] = math.floor(true + encoder[2 + j])
 
 
-def kit_of(robot, arena, position_col: int, angle_col: int) -> np.ndarray:
+def kit_of(robot, arena) -> np.ndarray:
     """``robot``'s constants for ``_sense``, packed (the ``K_*`` offsets)."""
     proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
     p = robot.platform
@@ -104,7 +99,7 @@ def kit_of(robot, arena, position_col: int, angle_col: int) -> np.ndarray:
     head[K_LINES], head[K_LINE_WIDTH] = bool(arena.lines), arena.line_width_m
     head[K_LENGTH], head[K_WIDTH] = arena.area_m
     head[K_NOISY:K_NOISY + 3] = proximity.noise, floor.noise, encoders.noise
-    head[K_POSITION_COL], head[K_ANGLE_COL], head[K_WHEEL_ROW] = position_col, angle_col, robot.drive.index
+    head[K_WHEEL_ROW] = robot.drive.index
     return np.concatenate([head, ir.ravel(), table.ravel(), floor.offsets_array.ravel()])
 
 
@@ -118,22 +113,19 @@ def readings(robot, scene) -> list[float] | None:
     shapes = scene.shapes()
     if shapes is None or not robot.proximity.angles or type(robot.arena).reflectance_at is not Arena.reflectance_at:
         return None
-    world = scene.world
-    bodies = world.bodies
-    state = bodies.current(world.physics_steps)
     proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
     noise = (proximity.noise, floor.noise, encoders.noise)
     kit = robot.sensing_kit
     if kit is None or kit[2] != noise:  # made at the first tick, and again if a sensor's noise was switched
-        kit = robot.sensing_kit = (kit_of(robot, robot.arena, bodies.col[F.POSITION], bodies.col[F.ANGLE]),
+        kit = robot.sensing_kit = (kit_of(robot, robot.arena),
                                    np.zeros(len(proximity.angles) + len(floor.offsets) + 2), noise)
     values, out, _ = kit
-    rows = bodies.rows
-    heading = math.remainder(state[rows[robot.id], int(values[K_ANGLE_COL])], math.tau)
+    _, centres, headings = scene.body_state()
     if not _compiled:
         _compile()
-    _sense(state, rows, robot.id, heading, *shapes, values, robot.drive.table.arrays().wheel_angle_rad,
-           encoders.state, proximity.draws.take(len(proximity.angles)) if proximity.noise else proximity._no_draws,
+    _sense(robot.id, centres, headings, math.remainder(headings[robot.id], math.tau), *shapes, values,
+           robot.drive.table.arrays().wheel_angle_rad, encoders.state,
+           proximity.draws.take(len(proximity.angles)) if proximity.noise else proximity._no_draws,
            floor.draws.take(len(floor.offsets)) if floor.noise else floor._no_draws,
            encoders.draws.take(2) if encoders.noise else NO_DRAWS, out)
     return out.tolist()
@@ -150,12 +142,12 @@ def _compile() -> None:
     _compiled = True
 
 
-def sense(state: np.ndarray, rows: np.ndarray, own: int, heading: float, radii: np.ndarray, segments: np.ndarray,
-          kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray, ir_draws: np.ndarray,
-          floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
+def sense(own: int, centres: np.ndarray, headings: np.ndarray, heading: float, radii: np.ndarray,
+          segments: np.ndarray, kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray,
+          ir_draws: np.ndarray, floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
     if not _compiled:
         _compile()
-    _sense(state, rows, own, heading, radii, segments, kit, wheel_angle_rad, encoder, ir_draws, floor_draws,
+    _sense(own, centres, headings, heading, radii, segments, kit, wheel_angle_rad, encoder, ir_draws, floor_draws,
            encoder_draws, out)
 
 
@@ -164,8 +156,7 @@ def warm() -> None:
     kit = np.zeros(K_ARRAYS + 3 + 6 + 2)
     kit[K_IR] = kit[K_FLOOR] = 1
     kit[K_TABLE] = 2
-    kit[K_POSITION_COL], kit[K_ANGLE_COL] = 1, 0
     kit[K_ARRAYS + 3:K_ARRAYS + 9] = (0.0, 3.0, 0.1, 0.07, 1.0, 0.1)  # the table: two rows
-    state, segments = np.zeros((2, 6)), np.array([[0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.01]])
-    sense(state, np.arange(2), 0, 0.0, np.full(2, 0.1), segments, kit, np.zeros((2, 2)), np.zeros(4), np.zeros(1),
-          np.zeros(1), np.zeros(2), np.zeros(4))
+    segments = np.array([[0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.01]])
+    sense(0, np.zeros((2, 2)), np.zeros(2), 0.0, np.full(2, 0.1), segments, kit, np.zeros((2, 2)), np.zeros(4),
+          np.zeros(1), np.zeros(1), np.zeros(2), np.zeros(4))
