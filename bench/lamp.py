@@ -26,15 +26,19 @@
    extrapolated linearly to 800 runs (stated as extrapolated), or with
    ``--full`` all 800, measured.
 
-3. With ``--before REV``: the same one-run figures and the same protocol
-   subset on a worktree of REV (an earlier commit: the code before an
-   optimization), each in its own process, side by side with this tree's.
-   That process makes one untimed run first: a fresh worktree has no numba
-   cache, and its first run would include compiling that tree's kernels.
+3. With ``--before REV``: the same protocol subset on a worktree of REV (an
+   earlier commit: the code before an optimization), just after this tree's,
+   and ``--rounds`` rounds of the one-run rates, this tree's and then REV's,
+   alternating, each in a fresh process: the ratio of each round, and their
+   median. (On this shared VM the speed drifted by half within one
+   invocation, so a "before" measured ten minutes after the "after" told
+   more about the machine than the code.) Each process makes one untimed
+   run first: a fresh worktree has no numba cache, and its first run would
+   include compiling that tree's kernels.
    Run it with ``taskset -c 0`` for the one-core rtf (the protocol then runs
    its jobs on one core too; leave taskset off for the 2-core wall time).
 
-Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV] [--repeat 3]
+Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV] [--rounds 3] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -87,18 +91,35 @@ def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, flo
     return summary.ran, summary.wall_s, summary.wall_s * 100 / replicates
 
 
-def in_tree(tree: Path, subset: int, jobs: int, repeat: int) -> dict:
-    """This script's one-run and protocol figures, measured in another checkout (its own process)."""
+def in_tree(tree: Path, body: str) -> dict:
+    """Run ``body`` (Python with this script imported as ``bench``; it prints one JSON line last) in a fresh
+    process on another checkout, and return that line."""
     code = (f"import json, sys; sys.argv = ['lamp']; sys.path.insert(0, {str(tree)!r}); "
-            f"sys.path.insert(0, {str(Path(__file__).parent)!r}); import lamp as bench; "
-            f"bench.one_run('analytic', 'generic'); "  # untimed: loads or compiles whatever kernels that tree has
-            f"sim, wall, status, _ = bench.median_run({repeat}, 'analytic', 'generic'); "
-            f"sim_e, wall_e, _, _ = bench.median_run({repeat}, 'analytic'); "
-            f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
-            f"print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e, ran=ran, protocol_s=total)))")
+            f"sys.path.insert(0, {str(Path(__file__).parent)!r}); import lamp as bench; " + body)
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tree, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def tree_rates(tree: Path, repeat: int) -> dict:
+    """One lamp run's rtf on ``tree`` (e-puck and generic profiles, each the median of ``repeat``)."""
+    return in_tree(tree, "bench.one_run('analytic', 'generic'); "  # untimed: loads or compiles that tree's kernels
+                         f"sim, wall, _, _ = bench.median_run({repeat}, 'analytic', 'generic'); "
+                         f"sim_e, wall_e, _, _ = bench.median_run({repeat}, 'analytic'); "
+                         "print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e)))")
+
+
+def tree_protocol_s(tree: Path, subset: int, jobs: int) -> dict:
+    """``protocol_wall_s`` on ``tree``."""
+    return in_tree(tree, f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
+                         "print(json.dumps(dict(ran=ran, protocol_s=total)))")
+
+
+def side_by_side(before: Path, rounds: int, repeat: int) -> list[tuple[dict, dict]]:
+    """``rounds`` rounds of this tree's ``tree_rates`` and then ``before``'s, each in a fresh process: on a
+    shared machine the speed drifts over minutes (by half, within one invocation here), so each ratio
+    compares two measurements taken a minute apart rather than ten."""
+    return [(tree_rates(ROOT, repeat), tree_rates(before, repeat)) for _ in range(rounds)]
 
 
 def main() -> None:
@@ -107,6 +128,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--full", action="store_true", help="run all 800 runs instead of extrapolating")
     parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="with --before: rounds of one-run rates, this tree and then the other, alternating")
     parser.add_argument("--repeat", type=int, default=3,
                         help="the analytic-tracker runs: the median of this many (the image run: once)")
     args = parser.parse_args()
@@ -156,13 +179,21 @@ def main() -> None:
             tree = Path(tmp) / "before"
             subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), args.before], cwd=ROOT, check=True)
             try:
-                old = in_tree(tree, args.subset, args.jobs, args.repeat)
+                old_protocol = tree_protocol_s(tree, args.subset, args.jobs)  # just after this tree's
+                rounds = side_by_side(tree, args.rounds, args.repeat)
             finally:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
-        print(f"before ({args.before}): one run rtf {old['rtf']:.0f} (e-puck profile), {old['rtf_generic']:.0f} "
-              f"(generic); protocol 800 runs extrapolated from {old['ran']}: {old['protocol_s']:.0f} s. After/before: "
-              f"rtf {rtf_a / old['rtf']:.2f} (e-puck), {rtf_g / old['rtf_generic']:.2f} (generic); protocol wall "
-              f"{total / old['protocol_s']:.2f}")
+        print(f"before ({args.before}): protocol 800 runs extrapolated from {old_protocol['ran']}: "
+              f"{old_protocol['protocol_s']:.0f} s, measured just after this tree's; after/before protocol wall "
+              f"{total / old_protocol['protocol_s']:.2f}")
+        for k, (new, old) in enumerate(rounds):
+            print(f"  round {k + 1}, one run each, this tree then {args.before}: rtf {new['rtf']:.0f} vs "
+                  f"{old['rtf']:.0f} (e-puck, {new['rtf'] / old['rtf']:.2f}), {new['rtf_generic']:.0f} vs "
+                  f"{old['rtf_generic']:.0f} (generic, {new['rtf_generic'] / old['rtf_generic']:.2f})")
+        ratios = sorted(new["rtf"] / old["rtf"] for new, old in rounds)
+        generic = sorted(new["rtf_generic"] / old["rtf_generic"] for new, old in rounds)
+        print(f"after/before, one run, median of {len(rounds)} rounds: rtf {ratios[len(ratios) // 2]:.2f} (e-puck), "
+              f"{generic[len(generic) // 2]:.2f} (generic)")
     print(f"rtf_analytic={rtf_a:.0f} rtf_image={rtf_i:.1f} rtf_generic={rtf_g:.0f} speed_ratio={rtf_a / rtf_i:.1f} "
           f"runs={ran} jobs={args.jobs} protocol_wall_s_{kind}={total:.0f}")
 
