@@ -168,7 +168,7 @@ class Medium:
         self.row_of: dict[int, int] = {}
         self._table_ids: set[int] = set()
         self._position_table: Callable[[], np.ndarray] | None = None
-        self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool))
+        self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool), False, False)
         self.rows = {name: np.zeros(0, kind) for name, kind in ROW_FIELDS.items()}
         self._link_rows: dict[int, np.ndarray] = {}
         self._near_links: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -268,12 +268,15 @@ class Medium:
         way to the same numbers (the world's body table), not another model."""
         self._position_table = table
 
-    def _node_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Node ids by row, and whether each is in the position table."""
-        ids, _ = self._arrays
+    def _node_arrays(self) -> tuple[np.ndarray, np.ndarray, bool, bool]:
+        """Node ids by row, whether each is in the position table, and whether any and every one is (kept
+        until a node is added: the range query asks at every frame, and at 10,000 nodes the two scans cost
+        most of its positions' 9 us)."""
+        ids = self._arrays[0]
         if len(ids) != len(self._order):
             ids = np.array(self._order, np.int64)
-            self._arrays = (ids, np.array([i in self._table_ids for i in self._order], bool))
+            in_table = np.array([i in self._table_ids for i in self._order], bool)
+            self._arrays = (ids, in_table, bool(in_table.any()), bool(in_table.all()))
         return self._arrays
 
     def node_ids(self) -> np.ndarray:
@@ -306,9 +309,9 @@ class Medium:
 
         When every node is in the table and the table hands back the very array of the last call (the
         world's changes only with a physics step), the last answer is still true and is returned again."""
-        ids, in_table = self._node_arrays()
-        table = self._position_table() if self._position_table is not None and in_table.any() else None
-        every = table is not None and bool(in_table.all())
+        ids, in_table, some, all_in = self._node_arrays()
+        table = self._position_table() if self._position_table is not None and some else None
+        every = table is not None and all_in
         if every and self._positions[0] is table and len(self._positions[1]) == len(ids):
             return self._positions[1]
         where = np.empty((len(ids), 3))
