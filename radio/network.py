@@ -185,7 +185,7 @@ class RadioNetwork:
             return
         enabled, drop_prob, every = self._host_flags()
         if every:  # every node switched on and no host drops: each copy is received (a field's usual case)
-            delivered = np.ones(len(rows), bool)
+            delivered = None
             self._bulk["received"][rows] += 1
             self.fates[(frame.kind, "received")] += len(rows)
         else:
@@ -205,8 +205,8 @@ class RadioNetwork:
         on_receive, now = self.on_receive, self.env.now  # whoever set it last: always through it
         listeners = self.receive_listeners
         if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:
-            nodes = self.medium.node_ids()[rows[delivered]]
-            powers = rssi_dbm[delivered]
+            nodes = self.medium.node_ids()[rows if delivered is None else rows[delivered]]
+            powers = rssi_dbm if delivered is None else rssi_dbm[delivered]
             self.bulk_receiver[1](nodes, frame.payload, frame.source, powers, now)
             if listeners:
                 for node, rssi in zip(nodes.tolist(), powers.tolist(), strict=True):
@@ -214,7 +214,8 @@ class RadioNetwork:
                         listener(node, frame.payload, frame.source, float(rssi), now)
             return
         ids = self.medium.node_ids()[rows].tolist()
-        for node, rssi, ok in zip(ids, rssi_dbm.tolist(), delivered.tolist(), strict=True):
+        oks = [True] * len(ids) if delivered is None else delivered.tolist()
+        for node, rssi, ok in zip(ids, rssi_dbm.tolist(), oks, strict=True):
             if ok:
                 on_receive(node, frame.payload, frame.source, float(rssi), now)
                 for listener in listeners:
