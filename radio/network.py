@@ -185,7 +185,6 @@ class RadioNetwork:
             return
         enabled, drop_prob, every = self._host_flags()
         if every:  # every node switched on and no host drops: each copy is received (a field's usual case)
-            delivered = None
             self._bulk["received"][rows] += 1
             self.fates[(frame.kind, "received")] += len(rows)
         else:
@@ -202,24 +201,21 @@ class RadioNetwork:
                     self.fates[(frame.kind, fate)] += int(which.sum())
             if not delivered.any():
                 return
+            rows, rssi_dbm = rows[delivered], rssi_dbm[delivered]  # the copies handed to hosts, in order
         on_receive, now = self.on_receive, self.env.now  # whoever set it last: always through it
         listeners = self.receive_listeners
+        nodes = self.medium.node_ids()[rows]
         if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:
-            nodes = self.medium.node_ids()[rows if delivered is None else rows[delivered]]
-            powers = rssi_dbm if delivered is None else rssi_dbm[delivered]
-            self.bulk_receiver[1](nodes, frame.payload, frame.source, powers, now)
+            self.bulk_receiver[1](nodes, frame.payload, frame.source, rssi_dbm, now)
             if listeners:
-                for node, rssi in zip(nodes.tolist(), powers.tolist(), strict=True):
+                for node, rssi in zip(nodes.tolist(), rssi_dbm.tolist(), strict=True):
                     for listener in listeners:
                         listener(node, frame.payload, frame.source, float(rssi), now)
             return
-        ids = self.medium.node_ids()[rows].tolist()
-        oks = [True] * len(ids) if delivered is None else delivered.tolist()
-        for node, rssi, ok in zip(ids, rssi_dbm.tolist(), oks, strict=True):
-            if ok:
-                on_receive(node, frame.payload, frame.source, float(rssi), now)
-                for listener in listeners:
-                    listener(node, frame.payload, frame.source, float(rssi), now)
+        for node, rssi in zip(nodes.tolist(), rssi_dbm.tolist(), strict=True):
+            on_receive(node, frame.payload, frame.source, float(rssi), now)
+            for listener in listeners:
+                listener(node, frame.payload, frame.source, float(rssi), now)
 
     def _host_flags(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """Per medium row: whether the node is switched on, and its host's drop probability after reception;

@@ -183,12 +183,13 @@ class RayScene:
     def distances_m(self, robot: Any) -> np.ndarray:
         """``robot``'s IR sweep: compiled where the space is modelled, else pymunk's queries."""
         proximity = robot.proximity
-        if enabled and proximity.angles and self._is_modelled():
+        shapes = self.shapes() if proximity.angles else None
+        if shapes is not None:
             if not _compiled:
                 _compile()
             _, centres, headings = self.body_state()
             return _sweep(robot.id, centres, headings, proximity.offsets_array, proximity.angles_array,
-                          proximity.range_m, self._radii, self._segments)
+                          proximity.range_m, *shapes)
         return proximity.distances_m(robot.space, robot.body, robot.query_filter)
 
     def pose(self, robot: Any) -> tuple[float, float, float]:
