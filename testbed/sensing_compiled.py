@@ -142,15 +142,6 @@ def _compile() -> None:
     _compiled = True
 
 
-def sense(own: int, centres: np.ndarray, headings: np.ndarray, heading: float, radii: np.ndarray,
-          segments: np.ndarray, kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray,
-          ir_draws: np.ndarray, floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
-    if not _compiled:
-        _compile()
-    _sense(own, centres, headings, heading, radii, segments, kit, wheel_angle_rad, encoder, ir_draws, floor_draws,
-           encoder_draws, out)
-
-
 def warm() -> None:
     """Compile, or load from the cache, now rather than at the first tick."""
     kit = np.zeros(K_ARRAYS + 3 + 6 + 2)
@@ -158,5 +149,7 @@ def warm() -> None:
     kit[K_TABLE] = 2
     kit[K_ARRAYS + 3:K_ARRAYS + 9] = (0.0, 3.0, 0.1, 0.07, 1.0, 0.1)  # the table: two rows
     segments = np.array([[0.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.01]])
-    sense(0, np.zeros((2, 2)), np.zeros(2), 0.0, np.full(2, 0.1), segments, kit, np.zeros((2, 2)), np.zeros(4),
-          np.zeros(1), np.zeros(1), np.zeros(2), np.zeros(4))
+    if not _compiled:
+        _compile()
+    _sense(0, np.zeros((2, 2)), np.zeros(2), 0.0, np.full(2, 0.1), segments, kit, np.zeros((2, 2)), np.zeros(4),
+           np.zeros(1), np.zeros(1), np.zeros(2), np.zeros(4))
