@@ -20,6 +20,12 @@ the received powers at each node, a column per transmission on the air,
   ``phy.BER_ZERO_SINR`` on, clipped to [0, 0.5]; then ``log1p``;
 - every decibel is ``10 * log10``, and RSSI numpy's ``round`` (half to even).
 
+A frame's start is one call (``begin``: segments closed, fates, locks, the
+lost receivers grouped by fate) and so is its end (``end``, then
+``sort_out`` after the error draws): on the field a transmission's glue of
+small numpy calls between the loops cost more than the loops
+(``bench/scale.py``'s field 1.2-1.3x).
+
 numpy evaluates ``exp``, ``log10`` and ``log1p`` of float64 with the C
 library's functions on this machine's SIMD level (AVX2), and so does the
 compiled code; on a CPU where numpy has its own AVX-512 versions the floats
@@ -45,6 +51,9 @@ COEFFICIENTS = phy._SIGN * phy._BINOM
 """(-1)^k C(16, k), k = 2..16, as ``phy._annex_e_ber`` multiplies them."""
 RATES = 1.0 / phy._K - 1.0
 """1/k - 1, k = 2..16, as ``phy._annex_e_ber`` computes them."""
+
+BUSY, COLLISION, NOISE = 1, 2, 3
+"""``begin``'s codes of a receiver's loss at a frame's start."""
 
 _compiled = False
 _equal: bool | None = None
@@ -196,9 +205,92 @@ def _kept_links(kept_rows: np.ndarray, kept_db: np.ndarray, rows: np.ndarray) ->
     return out, True
 
 
+def _grouped(rows: np.ndarray, codes: np.ndarray, groups: int) -> tuple:
+    """``rows`` grouped by their code (1 .. ``groups``; 0: in no group), each group in the order of ``rows``,
+    and where each group starts and ends (group g: ``bounds[g - 1]:bounds[g]``)."""
+    bounds = np.zeros(groups + 1, np.int64)
+    for k in range(len(rows)):
+        if codes[k]:
+            bounds[codes[k]] += 1
+    for g in range(1, groups + 1):
+        bounds[g] += bounds[g - 1]
+    out, at = np.empty(bounds[groups], np.int64), bounds[:groups].copy()
+    for k in range(len(rows)):
+        g = codes[k]
+        if g:
+            out[at[g - 1]] = rows[k]
+            at[g - 1] += 1
+    return out, bounds[1:]
+
+
+def _begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+           transmitting: np.ndarray, locked_tx: np.ndarray, power_mw: np.ndarray, last_s: np.ndarray,
+           start_s: np.ndarray, psdus: np.ndarray, log_success: np.ndarray, interfered: np.ndarray,
+           min_sinr: np.ndarray, tx_id: int, now: float, psdu: int, noise_mw: float, floor_mw: float, capture: bool,
+           capture_db: float, sync_db: float, preamble_s: float, bit_s: float, coefficients: np.ndarray,
+           rates: np.ndarray, zero_sinr: float) -> tuple:
+    _close(rows, now, slots, tx_ids, air_mw, locked_tx, last_s, start_s, power_mw, interfered, min_sinr,
+           log_success, noise_mw, floor_mw, preamble_s, bit_s, coefficients, rates, zero_sinr)
+    interference, sinr_db, busy, lost, collided, take, lock = _start(
+        rows, p_mw, slots, tx_ids, air_mw, transmitting, locked_tx, power_mw, noise_mw, floor_mw, capture,
+        capture_db, sync_db)
+    codes = np.zeros(len(rows), np.int64)
+    taken = False
+    for k in range(len(rows)):
+        if busy[k]:
+            codes[k] = BUSY
+        elif collided[k]:
+            codes[k] = COLLISION
+        elif lost[k]:
+            codes[k] = NOISE
+        taken = taken or take[k]
+    if not taken:
+        _lock(rows, lock, p_mw, interference, tx_id, now, psdu, floor_mw, locked_tx, power_mw, last_s, start_s,
+              psdus, log_success, interfered, min_sinr)
+    lost_rows, bounds = _grouped(rows, codes, 3)
+    return codes, take, taken, sinr_db, interference, lock, lost_rows, bounds
+
+
+def _end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
+         now: float, locked_tx: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
+         interfered: np.ndarray, min_sinr: np.ndarray, log_success: np.ndarray, noise_mw: float, floor_mw: float,
+         preamble_s: float, bit_s: float, coefficients: np.ndarray, rates: np.ndarray, zero_sinr: float) -> tuple:
+    _close(rows, now, air_order[0, :on_air], air_order[1, :on_air], air_mw, locked_tx, last_s, start_s, power_mw,
+           interfered, min_sinr, log_success, noise_mw, floor_mw, preamble_s, bit_s, coefficients, rates, zero_sinr)
+    out = _finish(rows, tx_id, locked_tx, power_mw, min_sinr, log_success, interfered, noise_mw)
+    for k in range(len(rows)):  # off the air: a free column is all zeros
+        air_mw[rows[k], slot] = 0.0
+    q = 0
+    while air_order[1, q] != tx_id:
+        q += 1
+    for j in range(q, on_air - 1):
+        air_order[0, j], air_order[1, j] = air_order[0, j + 1], air_order[1, j + 1]
+    return out
+
+
+def _sort_out(mine: np.ndarray, ok: np.ndarray, hit: np.ndarray, rssi_dbm: np.ndarray, sinr_db: np.ndarray) -> tuple:
+    """The rows that received the frame intact, their RSSI and SINR, and the others grouped by fate
+    (collision, then noise)."""
+    n = 0
+    for k in range(len(mine)):
+        if ok[k]:
+            n += 1
+    rows, rssi, sinr = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
+    codes = np.zeros(len(mine), np.int64)
+    m = 0
+    for k in range(len(mine)):
+        if ok[k]:
+            rows[m], rssi[m], sinr[m] = mine[k], rssi_dbm[k], sinr_db[k]
+            m += 1
+        else:
+            codes[k] = 1 if hit[k] else 2
+    lost, bounds = _grouped(mine, codes, 2)
+    return rows, rssi, sinr, lost, bounds
+
+
 def _compile() -> None:
     global _log_success, _signals_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
-    global _compiled
+    global _grouped, _begin, _end, _sort_out, _compiled
     from numba import njit
 
     _log_success = njit(cache=True)(_log_success)  # first: the loops below call these by their global names
@@ -206,6 +298,8 @@ def _compile() -> None:
     _close = njit(cache=True)(_close)
     _start, _lock, _finish, _sample = (njit(cache=True)(f) for f in (_start, _lock, _finish, _sample))
     _heard, _kept_links, _milliwatts = (njit(cache=True)(f) for f in (_heard, _kept_links, _milliwatts))
+    _grouped = njit(cache=True)(_grouped)
+    _begin, _end, _sort_out = (njit(cache=True)(f) for f in (_begin, _end, _sort_out))
     _compiled = True
 
 
@@ -216,25 +310,21 @@ def energy_mw(row: int, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarra
     return _signals_mw(row, slots, tx_ids, air_mw, -1)
 
 
-def close_segments(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
-                   state: dict[str, np.ndarray], noise_mw: float, floor_mw: float) -> None:
-    """``Medium._close_segments`` (annex E) on the medium's row ``state``, in place."""
+def begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+          state: dict[str, np.ndarray], tx_id: int, now: float, psdu: int, noise_mw: float, floor_mw: float,
+          capture: bool, capture_db: float, sync_db: float) -> tuple:
+    """Transmission ``tx_id`` reaches ``rows`` (powers ``p_mw``) of the medium's row ``state``: each locked
+    row's SINR segment closes (``Medium._close_segments``), then each row is busy, lost, taken from another
+    frame (capture) or locks onto it. Returns each row's loss (``BUSY``, ``COLLISION``, ``NOISE``; 0: none),
+    which rows are taken, whether any is, the SINR (dB), the interference, which rows lock, and the lost rows
+    grouped by loss with the end of each group. The rows lock here unless one was taken: the frame it was
+    taken from must be reported lost first, and then ``lock`` locks them."""
     if not _compiled:
         _compile()
-    _close(rows, now, slots, tx_ids, air_mw, state["locked_tx"], state["last_s"], state["start_s"],
-           state["power_mw"], state["interfered"], state["min_sinr"], state["log_success"], noise_mw, floor_mw,
-           phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
-
-
-def start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
-          state: dict[str, np.ndarray], noise_mw: float, floor_mw: float, capture: bool, capture_db: float,
-          sync_db: float) -> tuple:
-    """A transmission reaches ``rows`` (powers ``p_mw``): the interference and SINR (dB) at each, and which
-    are busy, lost, lost in a collision, taken from another frame (capture) and locked onto it."""
-    if not _compiled:
-        _compile()
-    return _start(rows, p_mw, slots, tx_ids, air_mw, state["transmitting"], state["locked_tx"], state["power_mw"],
-                  noise_mw, floor_mw, capture, capture_db, sync_db)
+    return _begin(rows, p_mw, slots, tx_ids, air_mw, state["transmitting"], state["locked_tx"], state["power_mw"],
+                  state["last_s"], state["start_s"], state["psdu"], state["log_success"], state["interfered"],
+                  state["min_sinr"], tx_id, now, psdu, noise_mw, floor_mw, capture, capture_db, sync_db,
+                  phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
 
 
 def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np.ndarray, tx_id: int, now: float,
@@ -245,6 +335,28 @@ def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np
     _lock(rows, which, p_mw, interference, tx_id, now, psdu, floor_mw, state["locked_tx"], state["power_mw"],
           state["last_s"], state["start_s"], state["psdu"], state["log_success"], state["interfered"],
           state["min_sinr"])
+
+
+def end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
+        now: float, state: dict[str, np.ndarray], noise_mw: float, floor_mw: float) -> tuple:
+    """Transmission ``tx_id`` ends at ``rows``: each locked row's segment closes with it still on the air, it
+    leaves the air (its column of ``air_mw`` zeroed, its place in ``air_order``'s first ``on_air`` columns
+    closed up), and then ``_finish``."""
+    if not _compiled:
+        _compile()
+    return _end(rows, tx_id, slot, air_order, on_air, air_mw, now, state["locked_tx"], state["last_s"],
+                state["start_s"], state["power_mw"], state["interfered"], state["min_sinr"], state["log_success"],
+                noise_mw, floor_mw, phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES,
+                phy.BER_ZERO_SINR)
+
+
+def sort_out(mine: np.ndarray, ok: np.ndarray, hit: np.ndarray, rssi_dbm: np.ndarray, sinr_db: np.ndarray) -> tuple:
+    """After ``end`` and the error draws: the rows that received the frame (``ok``), their RSSI and SINR, the
+    rest grouped by fate (collision where interference lifted the floor, ``hit``; else noise) and the end of
+    each group."""
+    if not _compiled:
+        _compile()
+    return _sort_out(mine, ok, hit, rssi_dbm, sinr_db)
 
 
 def heard(rows: np.ndarray, d_m: np.ndarray, tx_dbm: float, config, links_db: np.ndarray, board_db: float,
@@ -270,14 +382,6 @@ def kept_links(kept_rows: np.ndarray, kept_db: np.ndarray, rows: np.ndarray) -> 
         _compile()
     values, found = _kept_links(kept_rows, kept_db, rows)
     return values if found else None
-
-
-def finish(rows: np.ndarray, tx_id: int, state: dict[str, np.ndarray], noise_mw: float) -> tuple:
-    """Transmission ``tx_id`` ends at ``rows``: see ``_finish``."""
-    if not _compiled:
-        _compile()
-    return _finish(rows, tx_id, state["locked_tx"], state["power_mw"], state["min_sinr"], state["log_success"],
-                   state["interfered"], noise_mw)
 
 
 def _sample(sinr: np.ndarray, bits: np.ndarray, coefficients: np.ndarray, rates: np.ndarray,

@@ -126,6 +126,9 @@ LINK_MARGIN_M = 2.0
 """Beyond LINK_ROWS_MAX nodes, a sender keeps its links this far beyond its cutoff range (on a field the
 neighbours change a little between two beacons, and more slowly than that by this margin)."""
 
+LOSSES = ("busy", "collision", "noise")
+"""Fates on the air at a frame's start (``radio.air_compiled``'s codes 1, 2 and 3)."""
+
 AIR_NEAR_MIN = 16
 """From this many transmissions on the air, a signal sum first picks those whose sender is close enough."""
 
@@ -521,11 +524,23 @@ class Medium:
         """``tx`` reaches its receivers: each one is busy, locks onto it, or loses it at once."""
         r, rows, p, c = self.rows, tx.rows, tx.power_mw, self.config
         floor = INTERFERENCE_FLOOR_FACTOR * self.noise_mw
-        if self.compiled:
-            self._close_segments(rows, None)
-            interference, sinr_db, busy, lost, collided, take, lock = air_compiled.start(
-                rows, p, *self._air_slots(), self._air_mw, r, self.noise_mw, floor, c.capture,
-                c.capture_threshold_db, c.sync_threshold_db)
+        if self.compiled:  # the segments closed, the fates, and the locks, in one call
+            codes, take, taken, sinr_db, interference, lock, lost, bounds = air_compiled.begin(
+                rows, p, *self._air_slots(), self._air_mw, r, tx.tx_id, self.env.now, tx.frame.psdu, self.noise_mw,
+                floor, c.capture, c.capture_threshold_db, c.sync_threshold_db)
+            if not self.ordered:
+                if taken:
+                    self._report_lost(rows[take], "collision")
+                    air_compiled.lock(rows, lock, p, interference, tx.tx_id, self.env.now, tx.frame.psdu, floor, r)
+                start = 0
+                for name, end in zip(LOSSES, bounds.tolist(), strict=True):
+                    if end > start:
+                        self.on_fates(tx.frame, lost[start:end], name)
+                    start = end
+                return
+            busy, collided, lost = codes == air_compiled.BUSY, codes == air_compiled.COLLISION, codes != 0
+            lost &= ~busy
+            unlocked = taken
         else:
             on_air = self._on_air(tx.near)  # the same transmissions for both sums: nothing starts or ends between
             self._close_segments(rows, tx.near, on_air)
@@ -542,6 +557,7 @@ class Medium:
             lost = idle & ~lock
             busy = transmitting | (locked & ~take)
             collided = lost & (interference > floor)
+            unlocked = True
         if self.ordered:
             fate = np.full(len(rows), "", object)
             fate[busy] = "busy"
@@ -558,6 +574,8 @@ class Medium:
             for name, which in (("busy", busy), ("collision", collided), ("noise", lost & ~collided)):
                 if which.any():
                     self.on_fates(tx.frame, rows[which], name)
+        if not unlocked:  # the compiled call locked them
+            return
         if self.compiled:
             air_compiled.lock(rows, lock, p, interference, tx.tx_id, self.env.now, tx.frame.psdu, floor, r)
             return
@@ -572,11 +590,6 @@ class Medium:
         """Account for each locked row's bits since the last change of its interference (``near`` and
         ``on_air`` as for ``_signal_mw``)."""
         r, now = self.rows, self.env.now
-        if self.compiled:
-            slots, tx_ids = self._air_slots()
-            air_compiled.close_segments(rows, now, slots, tx_ids, self._air_mw, r, self.noise_mw,
-                                        INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
-            return
         rows = rows[r["locked_tx"][rows] >= 0]
         if not len(rows):
             return
@@ -606,16 +619,20 @@ class Medium:
 
     def _end(self, tx: Transmission) -> None:
         r, rows = self.rows, tx.rows
-        self._close_segments(rows, tx.near)  # with tx still among the signals, as the reference closes them
-        self._off_air(tx)
-        self._air.remove(tx.tx_id)
         r["transmitting"][self.row_of[tx.frame.source]] = False
-        if self.compiled:
-            mine, success, rssi_array, sinr_array, interfered = air_compiled.finish(rows, tx.tx_id, r, self.noise_mw)
+        if self.compiled:  # the segments closed with tx still among the signals, tx off the air, and its rows
+            mine, success, rssi_array, sinr_array, interfered = air_compiled.end(
+                rows, tx.tx_id, tx.slot, self._air_order, len(self.active), self._air_mw, self.env.now, r,
+                self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+            del self.active[tx.tx_id]
+            self._free_slots.append(tx.slot)
             if not len(mine):
                 return
             ok = self.errors.random(len(mine)) < success
         else:
+            self._close_segments(rows, tx.near)  # with tx still among the signals, as the reference closes them
+            self._off_air(tx)
+            self._air.remove(tx.tx_id)
             mine = rows[r["locked_tx"][rows] == tx.tx_id]
             if not len(mine):
                 return
@@ -634,6 +651,17 @@ class Medium:
                 else:
                     fate = "collision" if interfered[k] else "noise"
                     self.on_fate(tx.frame, self._order[row], fate, rssi[k], sinr_db[k])
+            return
+        if self.compiled and self.on_frames is not None:  # the copies sorted out in one call
+            delivered, rssi_ok, sinr_ok, lost, bounds = air_compiled.sort_out(mine, ok, interfered, rssi_array,
+                                                                              sinr_array)
+            if len(delivered):
+                self.on_frames(tx.frame, delivered, rssi_ok, sinr_ok)
+            collided, noise = bounds.tolist()
+            if collided:
+                self.on_fates(tx.frame, lost[:collided], "collision")
+            if noise > collided:
+                self.on_fates(tx.frame, lost[collided:noise], "noise")
             return
         if self.on_frames is not None:
             if ok.all():  # every copy intact (most, on a field): no losses to count
