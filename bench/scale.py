@@ -25,6 +25,8 @@ Before/after ratios of each optimization, measured in this run:
   time), and its range query over the world's position array against a
   position call per node: the same radio run, each optimization undone in
   turn;
+- the explicit drive's step compiled (``testbed.drive_compiled``, any N)
+  against its numpy version: one physics step;
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
   with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``), and
   the IR readings, floor readings and encoder counts compiled
@@ -141,7 +143,7 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     for kernel in (range_query_compiled, air_compiled, links_compiled):
         if radio and kernel.enabled:
             kernel.warm()
-    if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
+    if drive_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
         raycast_compiled.warm()
         drive_compiled.warm()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
@@ -180,14 +182,19 @@ def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float]:
+def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float]:
     """Wall ms per physics step (drive, pymunk step, odometer): the explicit drive, the joint drive with the
-    batch table, and the joint drive with attribute access per robot.
+    batch table, the joint drive with attribute access per robot, and the explicit drive in numpy (its
+    compiled step undone: ``testbed.drive_compiled``, at any N).
 
-    For the joint drive the world picks the faster of the last two by N (``testbed.world.BATCH_MIN_ROBOTS``);
+    For the joint drive the world picks the faster of the middle two by N (``testbed.world.BATCH_MIN_ROBOTS``);
     both give the same bits."""
     out = []
-    for drive, step in (("explicit", "_drive_explicit"), ("joint", "_drive_batched"), ("joint", "_drive_each")):
+    for drive, step, compiled in (("explicit", "_drive_explicit", True), ("joint", "_drive_batched", True),
+                                  ("joint", "_drive_each", True), ("explicit", "_drive_explicit", False)):
+        raycast_compiled.enabled = compiled  # the compiled drive step's switch
+        if compiled:
+            drive_compiled.warm()
         world, _, _ = build(n, "population", False, drive=drive)
         for i, r in enumerate(world.robots):
             r.drive.command(3.0 - i % 3, 3.0)
@@ -198,6 +205,7 @@ def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float]:
         for _ in range(steps):
             run(dt)
         out.append((time.perf_counter() - start) / steps * 1000)
+    raycast_compiled.enabled = True
     return tuple(out)
 
 
@@ -256,10 +264,11 @@ def main() -> None:
                   f"{r['peak_mem_mb']:>8.0f}  {split}   ({d:g} s simulated)", flush=True)
     print("before/after, same run:")
     for n in args.robots:
-        explicit, batched, reference = physics_step_ms(n, steps=max(5, min(100, 20000 // n)))
+        explicit, batched, reference, numpy_step = physics_step_ms(n, steps=max(5, min(100, 20000 // n)))
         print(f"  N={n:>5} physics step: explicit drive {explicit:.3f} ms, joint drive batched {batched:.3f} ms, "
               f"joint per-robot {reference:.3f} ms; joint/explicit {min(batched, reference) / explicit:.2f}, "
-              f"per-robot/batched {reference / batched:.2f}")
+              f"per-robot/batched {reference / batched:.2f}; explicit in numpy {numpy_step:.3f} ms, "
+              f"numpy/compiled {numpy_step / explicit:.2f}")
         batched, reference = ray_cast_ratio(n, sweeps=max(2, min(20, 20000 // n)))
         print(f"  N={n:>5} IR sweep: batched {batched:.3f} ms, pymunk per ray {reference:.3f} ms, "
               f"ratio {reference / batched:.2f}")

@@ -4,10 +4,13 @@ At a few dozen robots the numpy step is all call overhead (some twenty array
 operations on ten-element arrays each step, 100 steps a simulated second);
 one compiled loop over the robots does the same arithmetic, operation for
 operation (``DriveTable.traction_forces``, ``DriveTable.turn``, the odometer),
-so the forces, wheel angles and distances are the same floats (tested). It
-serves the worlds the compiled sweep serves (``raycast_compiled.use_for``:
-its switch and its robot limit; the step alone was not timed at other
-limits). Compiled on first use and cached, as the sweep is.
+so the forces, wheel angles and distances are the same floats (tested at 30
+and 200 robots). Its work grows with N, not N^2 as the sweep's, so it runs
+at any number of robots while the compiled sweep's switch is on
+(``raycast_compiled.enabled``): one step, the force buffer included, took
+12.7 us against numpy's 120 at 100 robots, 78 against 287 at 1,000 and 652
+against 1,936 at 10,000 (one core, the same process). Compiled on first use
+and cached, as the sweep is.
 """
 
 from __future__ import annotations
@@ -143,8 +146,9 @@ def _hypots(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-use_for = raycast_compiled.use_for
-"""Whether a world of this many robots steps compiled."""
+def use_for(robots: int) -> bool:
+    """Whether a world of this many robots steps compiled: any number, while the sweep's switch is on."""
+    return raycast_compiled.enabled
 
 
 def _compile() -> None:

@@ -11,7 +11,7 @@ from radio.config import RadioConfig
 from runs.cli import main
 from runs.scenarios.scale import SCALE, ScaleParams
 from runs.spec import RecordSpec, RunSpec
-from testbed import drive_compiled
+from testbed import drive_compiled, raycast_compiled
 from testbed.arena import Arena
 from testbed.placement import random_poses
 from testbed.platforms import EPUCK
@@ -43,7 +43,7 @@ def test_batched_ray_casts_equal_pymunk_queries(monkeypatch, compiled):
 
 
 def test_the_compiled_sweep_is_the_numpy_sweep_float_for_float():
-    from testbed import raycast, raycast_compiled
+    from testbed import raycast
 
     world, robots = crowded_world()
     population = world.add_population("epuck", robots, RandomWalkPopulation(), {"beacon_period_s": math.inf})
@@ -57,20 +57,28 @@ def test_the_compiled_sweep_is_the_numpy_sweep_float_for_float():
         raycast_compiled.MAX_ROBOTS + 1)
 
 
-def test_the_compiled_explicit_drive_step_is_the_numpy_step_bit_for_bit(monkeypatch):
-    """Pushing, turning, colliding robots and a stopped one, 2 s of explicit-drive steps either way."""
+@pytest.mark.parametrize("n", [30, 200])
+def test_the_compiled_explicit_drive_step_is_the_numpy_step_bit_for_bit(n, monkeypatch):
+    """Pushing, turning, colliding robots and a stopped one, explicit-drive steps either way (200 robots: past
+    the compiled sweep's limit, where the drive step still runs compiled)."""
     runs = []
     for compiled in (True, False):
         monkeypatch.setattr("testbed.raycast_compiled.enabled", compiled)
-        world, robots = crowded_world(n=30, seed=2)
-        world = World(world.arena, 2, drive_model="explicit")
-        for p in [r.pose for r in robots]:
+        if n <= 60:
+            world, robots = crowded_world(n=n, seed=2)
+            arena, poses = world.arena, [r.pose for r in robots]
+        else:  # a table as crowded, grown to n
+            arena = Arena(area_m=(2.4, 1.6))
+            poses = random_poses(n, (0, 0, 2.4, 1.6), EPUCK.radius_m, np.random.default_rng(2), clearance_m=0.004)
+        world = World(arena, 2, drive_model="explicit")
+        for p in poses:
             world.add_robot(EPUCK, p)
         assert drive_compiled.use_for(len(world.robots)) == compiled
+        assert raycast_compiled.use_for(len(world.robots)) == (compiled and n <= raycast_compiled.MAX_ROBOTS)
         for i, r in enumerate(world.robots):
             r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
         world.robots[3].stop()
-        world.run(2.0)
+        world.run(2.0 if n <= 60 else 1.0)
         runs.append((world.poses(), world.odometer_m.copy(), world.drives.wheel_angle_rad.copy(),
                      sum(r.counters.robot_collisions for r in world.robots)))
     (poses, odometer, wheels, collisions), reference = runs
