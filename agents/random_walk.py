@@ -66,8 +66,9 @@ class RandomWalkPopulation:
     def reset(self, info: PopulationInfo) -> None:
         self.info, self.p, self.rng = info, RandomWalkParams.of(info.params), info.rng
         spec, n = info.platform, len(info.robot_ids)
-        self.left, self.right = front_sensors(spec, self.p.front_half_angle_rad)
+        self.left, self.right = (np.array(side, np.intp) for side in front_sensors(spec, self.p.front_half_angle_rad))
         self.cruise = self.p.speed_fraction * spec.max_wheel_speed_rad_s
+        self.spin = np.array([-self.cruise, self.cruise])  # (left, right) wheels turning counter-clockwise
         self.turn_left_s = np.zeros(n)  # > 0: turning counter-clockwise for this long; < 0: clockwise
         self.ids = np.asarray(info.robot_ids)
         period = self.p.beacon_period_s  # inf: never; else the nearest whole number of ticks
@@ -87,7 +88,7 @@ class RandomWalkPopulation:
             length = self.rng.uniform(-self.p.tumble_max_s, self.p.tumble_max_s, n)
             self.turn_left_s = np.where(tumble, length, self.turn_left_s)
         sign = np.sign(self.turn_left_s)
-        wheels = np.where(sign[:, None] == 0, self.cruise, np.stack([-sign, sign], axis=1) * self.cruise)
+        wheels = np.where(sign[:, None] == 0, self.cruise, sign[:, None] * self.spin)
         self.turn_left_s = np.where(np.abs(self.turn_left_s) <= dt + 1e-12, 0.0,
                                     self.turn_left_s - sign * dt)
         if obs.rx is not None:

@@ -42,6 +42,7 @@ class BodyTable:
         self._buffer = batch.Buffer()
         self.rows = np.zeros(0, int)
         self.control_rows = np.zeros(0, int)
+        self._pose_index = (np.zeros((0, 1), int), np.zeros(3, int))
         self.state = np.zeros((0, self.stride))
         self._push: tuple[np.ndarray, batch.Buffer] | None = None
 
@@ -62,6 +63,8 @@ class BodyTable:
             row_of = {int(i): r for r, i in enumerate(np.frombuffer(ids, np.uintp))}
             self.rows = np.array([row_of[b.id] for b in self.bodies], int)
             self.control_rows = np.array([row_of[b.id] for b in self.controls], int)
+            self._pose_index = (self.rows[:, None], np.array([self.col[F.POSITION], self.col[F.POSITION] + 1,
+                                                              self.col[F.ANGLE]]))
             self._ids = ids
         self.state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
         return self.state
@@ -84,6 +87,10 @@ class BodyTable:
     def positions(self) -> np.ndarray:
         c = self.col[F.POSITION]
         return self.state[self.rows, c:c + 2]
+
+    def poses(self) -> np.ndarray:
+        """(robots, 3): x, y and angle (unwrapped), in one gather (a population's sweep asks at every tick)."""
+        return self.state[self._pose_index]
 
     def velocities(self) -> np.ndarray:
         c = self.col[F.VELOCITY]

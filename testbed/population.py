@@ -71,8 +71,7 @@ class Population:
         world = self.world
         bodies = world.bodies
         bodies.current(world.physics_steps)  # the physics step's read, if it made one at this step
-        positions, angles = bodies.positions(), bodies.angles()
-        poses = np.column_stack([positions, angles])
+        poses = bodies.poses()
         if len(self.radii_m) != len(world.robots):  # robots were added since the last tick
             self.radii_m = np.array([r.platform.radius_m for r in world.robots])
         sweep = raycast_compiled.ray_distances_m if raycast_compiled.use_for(len(poses)) else ray_distances_m
