@@ -23,8 +23,8 @@ the received powers at each node, a column per transmission on the air,
 A frame's start is one call (``begin``: segments closed, fates, locks, the
 lost receivers grouped by fate) and so is its end (``end``, then
 ``sort_out`` after the error draws): on the field a transmission's glue of
-small numpy calls between the loops cost more than the loops
-(``bench/scale.py``'s field 1.2-1.3x).
+small numpy calls between the loops cost more than the loops (the
+10,000-robot field of ``bench/scale.py`` 1.2-1.3x, in side-by-side runs).
 
 numpy evaluates ``exp``, ``log10`` and ``log1p`` of float64 with the C
 library's functions on this machine's SIMD level (AVX2), and so does the
@@ -261,7 +261,7 @@ def _end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air:
     for k in range(len(rows)):  # off the air: a free column is all zeros
         air_mw[rows[k], slot] = 0.0
     q = 0
-    while air_order[1, q] != tx_id:
+    while q < on_air and air_order[1, q] != tx_id:
         q += 1
     for j in range(q, on_air - 1):
         air_order[0, j], air_order[1, j] = air_order[0, j + 1], air_order[1, j + 1]
