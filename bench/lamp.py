@@ -32,9 +32,10 @@
    alternating, each in a fresh process: the ratio of each round, and their
    median. (On this shared VM the speed drifted by half within one
    invocation, so a "before" measured ten minutes after the "after" told
-   more about the machine than the code.) Each process makes one untimed
-   run first: a fresh worktree has no numba cache, and its first run would
-   include compiling that tree's kernels.
+   more about the machine than the code.) A fresh worktree has no numba
+   cache: its kernels are compiled before its protocol (else its workers
+   compiled them inside the timed runs, 26 s of them), and each process of
+   the rounds makes one untimed run first.
    Run it with ``taskset -c 0`` for the one-core rtf (the protocol then runs
    its jobs on one core too; leave taskset off for the 2-core wall time).
 
@@ -110,7 +111,9 @@ def tree_rates(tree: Path, repeat: int) -> dict:
 
 
 def tree_protocol_s(tree: Path, subset: int, jobs: int) -> dict:
-    """``protocol_wall_s`` on ``tree``."""
+    """``protocol_wall_s`` on ``tree``, its kernels compiled first: a fresh worktree has no numba cache, and
+    its workers would compile them inside the timed protocol (26 s for every kernel, measured here)."""
+    in_tree(tree, "from runs.kernels import warm_all; warm_all(); print(json.dumps({}))")
     return in_tree(tree, f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
                          "print(json.dumps(dict(ran=ran, protocol_s=total)))")
 
