@@ -143,8 +143,9 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     for kernel in (range_query_compiled, air_compiled, links_compiled):
         if radio and kernel.enabled:
             kernel.warm()
-    if drive_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
+    if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
         raycast_compiled.warm()
+    if drive_compiled.use_for(n):
         drive_compiled.warm()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
                                        table="range_table" not in undo,
@@ -189,7 +190,7 @@ def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float
 
     For the joint drive the world picks the faster of the middle two by N (``testbed.world.BATCH_MIN_ROBOTS``);
     both give the same bits."""
-    out = []
+    out, was = [], raycast_compiled.enabled
     for drive, step, compiled in (("explicit", "_drive_explicit", True), ("joint", "_drive_batched", True),
                                   ("joint", "_drive_each", True), ("explicit", "_drive_explicit", False)):
         raycast_compiled.enabled = compiled  # the compiled drive step's switch
@@ -205,7 +206,7 @@ def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float
         for _ in range(steps):
             run(dt)
         out.append((time.perf_counter() - start) / steps * 1000)
-    raycast_compiled.enabled = True
+    raycast_compiled.enabled = was
     return tuple(out)
 
 
