@@ -296,11 +296,9 @@ class World:
         """(N, 3) array of x, y, heading: each robot's ``pose``, from the physics step's one batch read
         (``BodyTable.current``) instead of two pymunk calls a robot (the tracker, the recorder and the
         lamp's monitor each ask ten times a second)."""
-        bodies = self.bodies
-        bodies.current(self.physics_steps)
-        out = np.empty((len(self.robots), 3))
-        out[:, :2] = bodies.positions()
-        out[:, 2] = [math.remainder(a, math.tau) for a in bodies.angles().tolist()]
+        self.bodies.current(self.physics_steps)
+        out = self.bodies.poses()  # a new array: its heading column is wrapped in place
+        out[:, 2] = [math.remainder(a, math.tau) for a in out[:, 2].tolist()]
         return out
 
     # --- processes ----------------------------------------------------------------------
