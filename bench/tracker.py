@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from testbed.placement import random_poses  # noqa: E402
 from tracker.camera import Camera, Scene, render  # noqa: E402
 from tracker.model import AnalyticTracker, AnalyticTrackerParams  # noqa: E402
-from tracker.pipeline import Pipeline  # noqa: E402
+from tracker.pipeline import Pipeline, PipelineConfig  # noqa: E402
 
 
 def setup(robots: int, width: int, height: int):
@@ -50,7 +50,7 @@ def main() -> None:
     for robots in (10, 100):
         for width, height in ((640, 480), (1280, 960)):
             camera, scene, poses, rng = setup(robots, width, height)
-            pipeline = Pipeline(camera, scene)
+            pipeline = Pipeline(camera, scene, config=PipelineConfig(max_tracks=robots))
             pipeline.seed({i: (p[0], p[1]) for i, p in enumerate(poses)})
             base = pipeline.background.astype(np.uint8)
             start = time.perf_counter()

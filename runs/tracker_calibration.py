@@ -26,7 +26,7 @@ from runs.results import write_csv_gz, write_toml
 from testbed.tracking import arena_scene
 from tracker.camera import Camera, Scene, render
 from tracker.model import AnalyticTracker, AnalyticTrackerParams
-from tracker.pipeline import Pipeline
+from tracker.pipeline import Pipeline, PipelineConfig
 
 DEFAULT_RUN = """
 name = "tracker_calibration_run"
@@ -96,7 +96,7 @@ def score(truth: np.ndarray, frames: list, contact_distance_m: float, swap_dista
 
 def pipeline_errors(truth: np.ndarray, times: np.ndarray, camera: Camera, scene: Scene, seed: int,
                     contact_distance_m: float) -> tuple[TrackerErrors, list[tuple]]:
-    pipeline = Pipeline(camera, scene)
+    pipeline = Pipeline(camera, scene, config=PipelineConfig(max_tracks=truth.shape[1]))
     pipeline.seed({i: (float(x), float(y)) for i, (x, y, _) in enumerate(truth[0])})
     rng = np.random.default_rng(seed)
     base = pipeline.background.astype(np.uint8)

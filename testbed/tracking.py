@@ -12,7 +12,7 @@ from testbed.world import World
 from tracker.camera import Camera, Scene, render
 from tracker.frames import TrackerFrame
 from tracker.model import AnalyticTracker, AnalyticTrackerParams
-from tracker.pipeline import Pipeline
+from tracker.pipeline import Pipeline, PipelineConfig
 from tracker.service import TrackerService
 
 FRAME_LISTENERS: ContextVar[tuple[Callable[[TrackerFrame], None], ...]] = ContextVar("frame_listeners", default=())
@@ -49,7 +49,7 @@ def image_tracker(world: World, camera: Camera, rate_hz: float, latency_s: float
                   outages: tuple[tuple[float, float], ...] = ()) -> TrackerService:
     """Render every frame and run the SwisTrack-like pipeline on it (slow, faithful)."""
     scene = scene_of(world, marker)
-    pipeline = Pipeline(camera, scene)
+    pipeline = Pipeline(camera, scene, config=PipelineConfig(max_tracks=len(world.robots)))  # SwisTrack's MaxNumber
     pipeline.seed({r.id: r.pose[:2] for r in world.robots})
     rng = world.streams.get("tracker/pixels")
     base = pipeline.background.astype(np.uint8)

@@ -12,7 +12,7 @@ from testbed.placement import random_poses
 from tracker.camera import Camera, Scene, render
 from tracker.frames import Track, TrackerFrame
 from tracker.model import AnalyticTracker, AnalyticTrackerParams
-from tracker.pipeline import Pipeline
+from tracker.pipeline import Pipeline, PipelineConfig
 from tracker.swistrack import SwisTrackServer, checksum, nmea, parse
 
 TABLE = (-0.1, -0.1, 1.6, 1.0)
@@ -24,7 +24,7 @@ def scene(marker="disc"):
 
 def pipeline_rms(camera, marker, trials=4, seed=1):
     rng = np.random.default_rng(seed)
-    pipe = Pipeline(camera, scene(marker))
+    pipe = Pipeline(camera, scene(marker), config=PipelineConfig(max_tracks=10))
     errors, headings, missing = [], [], 0
     for _ in range(trials):
         poses = np.array(random_poses(10, (0, 0, 1.5, 0.9), 0.0355, rng, clearance_m=0.02))
@@ -68,9 +68,31 @@ def test_calibration_at_floor_height_shows_parallax():
     assert math.dist(seen, corner[0, :2]) > 0.01
 
 
-def test_touching_robots_merge_without_crashing_and_are_reported():
+def test_touching_robots_merge_and_come_back_under_their_own_ids():
+    """SwisTrack's tracking: while two robots touch, one of them is missing (its track waits where it was
+    last seen); once they part, each has its own id again, and no id beyond the robots' ever appears."""
     camera = Camera()
-    pipe = Pipeline(camera, scene())
+    pipe = Pipeline(camera, scene(), config=PipelineConfig(max_tracks=3))
+    poses = np.array([[0.5, 0.45, 0.0], [0.5 + 0.071, 0.45, 0.0], [1.0, 0.45, 0.0]])
+    pipe.seed({i: (p[0], p[1]) for i, p in enumerate(poses)})
+    touching = [pipe.process(render(camera, scene(), poses, np.random.default_rng(k)), k * 0.1) for k in range(15)]
+    assert all(f.events["merged"] == 1 and f.events["unclaimed"] == 0 for f in touching)
+    held = {t.track_id for t in touching[0].tracks}
+    assert len(held) == 2 and 2 in held and all({t.track_id for t in f.tracks} == held for f in touching)
+    parted = poses.copy()
+    parted[1, 0] += 0.01
+    frames = [pipe.process(render(camera, scene(), parted, np.random.default_rng(k)), k * 0.1) for k in range(15, 18)]
+    for frame in frames:
+        found = {t.track_id: t for t in frame.tracks}
+        assert sorted(found) == [0, 1, 2] and not frame.events["merged"]
+        for i, (x, y, _) in enumerate(parted):
+            assert math.dist((found[i].x_m, found[i].y_m), (x, y)) < 0.005
+
+
+def test_open_tracking_drops_a_lost_track_and_opens_a_new_id():
+    """The alternative: a track unseen for ``max_lost_frames`` is dropped, and its robot comes back new."""
+    camera = Camera()
+    pipe = Pipeline(camera, scene(), config=PipelineConfig(tracking="open"))
     poses = np.array([[0.5, 0.45, 0.0], [0.5 + 0.071, 0.45, 0.0], [1.0, 0.45, 0.0]])
     pipe.seed({i: (p[0], p[1]) for i, p in enumerate(poses)})
     frames = [pipe.process(render(camera, scene(), poses, np.random.default_rng(k)), k * 0.1) for k in range(15)]
@@ -78,6 +100,10 @@ def test_touching_robots_merge_without_crashing_and_are_reported():
     ids = {t.track_id for t in frames[-1].tracks}
     assert 2 in ids and len(ids) == 2  # one of the touching pair lost its track
     assert sum(f.events["lost_tracks"] for f in frames) == 1
+    far = poses.copy()
+    far[1, 0] += 0.1  # parted beyond max_distance_m of its dropped track
+    frame = pipe.process(render(camera, scene(), far, np.random.default_rng(15)), 1.5)
+    assert frame.events["new_tracks"] == 1 and max(t.track_id for t in frame.tracks) == 3
 
 
 def test_position_packet_round_trip_and_limits():

@@ -99,3 +99,35 @@ def test_recorded_fixes_are_the_newest_worlds_only():
         tracked_world(1, 0.5)
     assert watch.fixes and {robot for _, _, robot, _, _ in watch.fixes} == {0}
     assert max(t for t, *_ in watch.fixes) <= 0.5
+
+
+class Parting:
+    """Stands still, then (robot 1 only) drives straight on from ``go_s``."""
+
+    def __init__(self, go_s: float) -> None:
+        self.go_s = go_s
+
+    def reset(self, info: AgentInfo) -> None:
+        self.id = info.robot_id
+
+    def step(self, obs: Observation) -> Action:
+        return Action(wheels=(3.0, 3.0) if self.id == 1 and obs.t_s >= self.go_s else (0.0, 0.0))
+
+
+def test_image_tracker_gives_a_robot_its_own_id_back_after_touching():
+    """Two e-pucks touching for 2 s (20 frames: one merged blob) part: the hidden one is tracked again under
+    its own id, as SwisTrack's fixed set of tracks does, and no id beyond the robots' appears."""
+    world = World(Arena(), seed=4, sensor_noise=False)
+    for pose in ((0.5, 0.45, np.pi), (0.5 + 0.071, 0.45, 0.0), (1.0, 0.6, 0.0)):
+        world.add_agent(world.add_robot(EPUCK, pose), Parting(2.0))
+    frames = []
+    service = image_tracker(world, Camera(), 10.0, 0.0)
+    service.listeners.append(frames.append)
+    world.run(3.5)
+    assert any(f.events["merged"] for f in frames[:15])
+    assert {t.track_id for f in frames for t in f.tracks} == {0, 1, 2}
+    poses = world.poses()
+    last = {t.track_id: t for t in frames[-1].tracks}
+    assert poses[1, 0] > 0.6  # parted
+    for i in range(3):
+        assert np.hypot(last[i].x_m - poses[i, 0], last[i].y_m - poses[i, 1]) < 0.01

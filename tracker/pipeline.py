@@ -7,10 +7,20 @@
    larger than one robot is flagged ``merged``: robots touching appear as one
    particle, as in SwisTrack.
 4. Pixels to metres through the calibration (CalibrationLinear).
-5. Nearest-neighbour tracking (NearestNeighborTracking): each blob continues
-   the nearest track within ``max_distance_m``; unclaimed blobs open new
-   tracks; a track unseen for ``max_lost_frames`` frames is dropped. Ids
-   persist, and can be lost or swap when robots touch.
+5. Nearest-neighbour tracking (NearestNeighborTracking), greedy: the closest
+   pair of track and blob is joined, then the closest of the rest, until
+   the closest left is farther than ``max_distance_m``. As in SwisTrack
+   (``ComponentNearestNeighborTracking.cpp``), ``tracking="swistrack"``
+   keeps ``max_tracks`` tracks with ids 0..max_tracks-1 for the whole run
+   (its MaxNumber, set to the number of robots): a track not yet seen takes
+   any blob before a seen one does, a track without a blob this frame keeps
+   its last position and waits for its robot there, and a blob no track
+   claims is dropped (counted as ``unclaimed``). So ids persist, a robot
+   hidden in a merged blob is missing until it reappears within
+   ``max_distance_m`` of where it was last seen, and ids can swap when
+   robots touch. ``tracking="open"`` is the alternative of trackers that
+   open a new id for every unclaimed blob and drop a track unseen for
+   ``max_lost_frames`` frames: a robot lost once comes back under a new id.
 6. Heading from the marker where it has one (front patch, ArUco corners).
 
 With ``aruco`` markers, steps 1-5 are replaced by the ArUco detector: the
@@ -21,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -39,8 +50,14 @@ class PipelineConfig:
     merged_area_fraction: float = 1.5
     """Blobs larger than this fraction of one robot's area are robots touching."""
     max_distance_m: float = 0.05
+    tracking: Literal["swistrack", "open"] = "swistrack"
+    """``swistrack``: a fixed set of ``max_tracks`` ids, never dropped; ``open``: new ids for unclaimed
+    blobs, tracks dropped after ``max_lost_frames`` (see the module's step 5)."""
     max_lost_frames: int = 10
+    """``open`` only."""
     max_tracks: int = 64
+    """``swistrack``: the ids 0..max_tracks-1 (SwisTrack's MaxNumber; ``image_tracker`` sets it to the number of
+    robots); ``open``: the most tracks at once."""
 
 
 @dataclass
@@ -132,36 +149,30 @@ class Pipeline:
     # --- tracking --------------------------------------------------------------------
     def process(self, image: np.ndarray, t_s: float) -> TrackerFrame:
         blobs = self.detect(image)
-        events = {"blobs": len(blobs), "merged": 0, "new_tracks": 0, "lost_tracks": 0}
-        assigned: dict[int, Blob] = {}
+        events = {"blobs": len(blobs), "merged": 0, "unclaimed": 0, "new_tracks": 0, "lost_tracks": 0}
         if self.scene.marker == "aruco":
             assigned = {b.marker_id: b for b in blobs}
+        elif self.config.tracking == "swistrack":
+            assigned, claimed = self._associate(blobs, self.config.max_tracks)
+            events["unclaimed"] = len(blobs) - len(claimed)
         else:
-            pairs = sorted(
-                (float(np.linalg.norm(blob.world - pos)), track_id, k)
-                for track_id, (pos, _) in self.tracks.items() for k, blob in enumerate(blobs))
-            used_tracks: set[int] = set()
-            used_blobs: set[int] = set()
-            for d, track_id, k in pairs:
-                if d > self.config.max_distance_m:
-                    break
-                if track_id in used_tracks or k in used_blobs:
-                    continue
-                used_tracks.add(track_id)
-                used_blobs.add(k)
-                assigned[track_id] = blobs[k]
+            assigned, claimed = self._associate(blobs, None)
             for k, blob in enumerate(blobs):
-                if k not in used_blobs and len(self.tracks) < self.config.max_tracks:
+                if k in claimed:
+                    continue
+                if len(self.tracks) < self.config.max_tracks:
                     assigned[self.next_id] = blob
                     self.next_id += 1
                     events["new_tracks"] += 1
-        for track_id, (pos, unseen) in list(self.tracks.items()):
-            if track_id not in assigned:
-                if unseen + 1 > self.config.max_lost_frames:
-                    del self.tracks[track_id]
-                    events["lost_tracks"] += 1
                 else:
-                    self.tracks[track_id] = (pos, unseen + 1)
+                    events["unclaimed"] += 1
+            for track_id, (pos, unseen) in list(self.tracks.items()):
+                if track_id not in assigned:
+                    if unseen + 1 > self.config.max_lost_frames:
+                        del self.tracks[track_id]
+                        events["lost_tracks"] += 1
+                    else:
+                        self.tracks[track_id] = (pos, unseen + 1)
         tracks = []
         for track_id, blob in sorted(assigned.items()):
             self.tracks[track_id] = (blob.world, 0)
@@ -173,3 +184,29 @@ class Pipeline:
         frame = TrackerFrame(t_s, self.frame_number, tuple(tracks), events)
         self.frame_number += 1
         return frame
+
+    def _associate(self, blobs: list[Blob], fixed: int | None) -> tuple[dict[int, Blob], set[int]]:
+        """Greedy nearest neighbour: the closest track and blob join, then the closest of the rest, until
+        the closest left is farther than ``max_distance_m``. ``fixed``: the tracks are ids 0..fixed-1, and one
+        not yet seen is at distance -1 from every blob (SwisTrack's cost), else the tracks held. Ties go to
+        the lower track id, then the earlier blob (SwisTrack's scan keeps the first minimum). Returns the blob
+        of each track that has one, and the blobs (by index) claimed."""
+        ids = range(fixed) if fixed is not None else sorted(self.tracks)
+        pairs = sorted(
+            (float(np.linalg.norm(blob.world - self.tracks[i][0])) if i in self.tracks else -1.0, i, k)
+            for i in ids for k, blob in enumerate(blobs))
+        assigned: dict[int, Blob] = {}
+        used: set[int] = set()
+        for d, track_id, k in pairs:
+            if d > self.config.max_distance_m:
+                break
+            if track_id in assigned or k in used:
+                continue
+            assigned[track_id] = blobs[k]
+            used.add(k)
+        if fixed is not None:
+            for track_id in ids:
+                if track_id in self.tracks and track_id not in assigned:
+                    pos, unseen = self.tracks[track_id]
+                    self.tracks[track_id] = (pos, unseen + 1)
+        return assigned, used
