@@ -172,12 +172,14 @@ class Medium:
         self._table_ids: set[int] = set()
         self._position_table: Callable[[], np.ndarray] | None = None
         self._arrays = (np.zeros(0, np.int64), np.zeros(0, bool), False, False)
+        self._identity = True  # whether node k is row k (then the position table's rows are the medium's)
         self.rows = {name: np.zeros(0, kind) for name, kind in ROW_FIELDS.items()}
         self._link_rows: dict[int, np.ndarray] = {}
         self._near_links: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._rx_gains: tuple[np.ndarray, float, bool] = (np.zeros(0), 0.0, False)
         self._positions: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros((0, 3)))
         self._grid: tuple[np.ndarray, CellGrid] | None = None
+        self._last_grid: CellGrid | None = None  # the grid of the last positions (its sort may still hold)
         self._max_range: tuple[int, float] = (0, 0.0)  # (nodes, the largest cutoff range among them)
         self._cutoff_ranges: dict[int, tuple[int, float]] = {}  # source -> (nodes, its cutoff range then)
         self.grid_min_nodes: int | None = GRID_MIN_NODES
@@ -280,6 +282,7 @@ class Medium:
             ids = np.array(self._order, np.int64)
             in_table = np.array([i in self._table_ids for i in self._order], bool)
             self._arrays = (ids, in_table, bool(in_table.any()), bool(in_table.all()))
+            self._identity = bool(np.array_equal(ids, np.arange(len(ids))))
         return self._arrays
 
     def node_ids(self) -> np.ndarray:
@@ -317,17 +320,20 @@ class Medium:
         every = table is not None and all_in
         if every and self._positions[0] is table and len(self._positions[1]) == len(ids):
             return self._positions[1]
-        where = np.empty((len(ids), 3))
-        if table is not None:
-            where[in_table] = table[ids[in_table]]
+        if every and self._identity:  # row k is node k: the table's first rows are the positions
+            where = table[:len(ids)]
         else:
-            in_table = np.zeros(len(ids), bool)
-        for k in np.flatnonzero(~in_table).tolist():
-            where[k] = self.nodes[self._order[k]].position()
+            where = np.empty((len(ids), 3))
+            if table is not None:
+                where[in_table] = table[ids[in_table]]
+            else:
+                in_table = np.zeros(len(ids), bool)
+            for k in np.flatnonzero(~in_table).tolist():
+                where[k] = self.nodes[self._order[k]].position()
         if every:  # the table array is held, so no later array can take its identity
             last = self._positions[1]
             common = min(len(last), len(where))
-            if common:
+            if common and not self.compiled:  # (only ``AirNear`` asks, and the compiled path keeps none)
                 self._travel_m += float(np.sqrt(((where[:common] - last[:common]) ** 2).sum(axis=1)).max())
             self._positions = (table, where)
             self._grid = None
@@ -343,7 +349,8 @@ class Medium:
             if nodes != len(self._order):
                 cell_m = max(self.cutoff_range_m(i) for i in self._order) + LINK_MARGIN_M
                 self._max_range = (len(self._order), cell_m)
-            self._grid = (where, CellGrid(where[:, :2], cell_m))
+            self._grid = (where, CellGrid(where[:, :2], cell_m, self._last_grid))
+            self._last_grid = self._grid[1]
         return self._grid[1]
 
     def in_range(self, source: int) -> tuple[list[int], np.ndarray]:
