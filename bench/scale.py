@@ -49,7 +49,11 @@ they saw. Its rate in the last line is from the start, where the first
 second draws every sender's link shadowing; one more run gives the steady
 state (1 s after 1.2 s), and three more undo the cell grid, the
 compiled signal sums and segments (``radio/air_compiled.py``) and the
-compiled range query in that steady state.
+compiled range query in that steady state. Two more optimizations give the
+same floats on and off, so one field run measures each, switched on and off
+in turn: ``one_call`` (a frame's links, received powers and start in one
+compiled call, ``air_compiled.arrive``) and ``keep_sort`` (the cell grid
+keeps the last physics step's sort while no node changed cell).
 
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
                              [--field N] [--field-duration S] [--table N]
@@ -71,7 +75,7 @@ import time
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import air_compiled, links_compiled, medium, range_query_compiled  # noqa: E402
+from radio import air_compiled, links_compiled, medium, neighbours, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -181,6 +185,33 @@ def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo:
            ",".join(undo), str(int(field)), str(warm_s)]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     return json.loads(out.strip().splitlines()[-1])
+
+
+def alternating(n: int, switches: tuple[tuple[str, object], ...], slots: int = 12,
+                slot_s: float = 0.1) -> list[tuple[str, float, float]]:
+    """The wall time of the field with each switch (a module's flag) on and off, in turn within one run, in
+    slots of ``slot_s`` simulated after the 1.2 s in which the links are drawn: these optimizations give the
+    same floats, so one run serves both sides, and slots seconds apart see the same machine (its speed
+    drifts by tens of percent from minute to minute here)."""
+    from runs.kernels import warm_all
+
+    warm_all()
+    world, _, _ = build(n, "population", True, field=True)
+    t_s = 1.2
+    world.run(t_s)
+    out = []
+    for name, module in switches:
+        wall = {True: 0.0, False: 0.0}
+        for k in range(slots):
+            for on in (True, False) if k % 2 else (False, True):
+                setattr(module, name, on)
+                start = time.perf_counter()
+                t_s += slot_s
+                world.run(t_s)
+                wall[on] += time.perf_counter() - start
+        setattr(module, name, True)
+        out.append((name, wall[True], wall[False]))
+    return out
 
 
 def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float]:
@@ -316,6 +347,10 @@ def main() -> None:
         off = subprocess_one(args.field, "population", True, 1.0, (undo,), field=True, warm_s=1.2)
         print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {steady['rtf'] / off['rtf']:.2f}")
+    slots = 12
+    for name, on, off in alternating(args.field, (("one_call", air_compiled), ("keep_sort", neighbours)), slots):
+        print(f"  field, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s on, "
+              f"{off:.2f} s off, ratio {off / on:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)
     print(f"saturated table: {args.table} robots, radio on, 2 s: rtf {table['rtf']:.3f}, "
           f"{table['receivers_per_frame']:.0f} receivers per beacon")

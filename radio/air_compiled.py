@@ -25,6 +25,9 @@ lost receivers grouped by fate) and so is its end (``end``, then
 ``sort_out`` after the error draws): on the field a transmission's glue of
 small numpy calls between the loops cost more than the loops (the
 10,000-robot field of ``bench/scale.py`` 1.2-1.3x, in side-by-side runs).
+Where the links are kept already and there are no board offsets or fading
+(the field, the table), ``arrive`` takes the links, received powers and the
+start in one call instead of three and the medium's Python between them.
 
 numpy evaluates ``exp``, ``log10`` and ``log1p`` of float64 with the C
 library's functions on this machine's SIMD level (AVX2), and so does the
@@ -46,6 +49,9 @@ from radio import phy
 
 enabled = True
 """Whether new mediums run these kernels (where ``equals_numpy``); benchmarks turn it off."""
+one_call = True
+"""Whether a frame's links, received powers and start run as one call (``arrive``) where they can, rather
+than one call each; benchmarks turn it off (the same floats either way)."""
 
 COEFFICIENTS = phy._SIGN * phy._BINOM
 """(-1)^k C(16, k), k = 2..16, as ``phy._annex_e_ber`` multiplies them."""
@@ -251,6 +257,36 @@ def _begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.nda
     return codes, take, taken, sinr_db, interference, lock, lost_rows, bounds
 
 
+def _arrive(rows: np.ndarray, d_m: np.ndarray, kept_rows: np.ndarray, kept_db: np.ndarray, by_row: bool,
+            tx_dbm: float, loss_per_decade_db: float, reference_loss_db: float, reference_distance_m: float,
+            board_db: float, gains_db: np.ndarray, any_gain: bool, cutoff_mw: float, slots: np.ndarray,
+            tx_ids: np.ndarray, air_mw: np.ndarray, transmitting: np.ndarray, locked_tx: np.ndarray,
+            power_mw: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, psdus: np.ndarray,
+            log_success: np.ndarray, interfered: np.ndarray, min_sinr: np.ndarray, tx_id: int, now: float,
+            psdu: int, noise_mw: float, floor_mw: float, capture: bool, capture_db: float, sync_db: float,
+            preamble_s: float, bit_s: float, coefficients: np.ndarray, rates: np.ndarray, zero_sinr: float) -> tuple:
+    """The links (``kept_db`` by row, or looked up in ``kept_rows``), ``_heard`` without board offsets or
+    fading, then ``_begin`` on the rows heard; nothing is done (False) if a link is not kept."""
+    if by_row:
+        links = np.empty(rows.shape[0])
+        for k in range(rows.shape[0]):
+            links[k] = kept_db[rows[k]]
+        found = True
+    else:
+        links, found = _kept_links(kept_rows, kept_db, rows)
+    no_floats = np.zeros(0)
+    if not found:
+        heard, p_mw = np.zeros(0, np.int64), no_floats
+    else:
+        heard, p_mw = _heard(rows, d_m, tx_dbm, loss_per_decade_db, reference_loss_db, reference_distance_m, links,
+                             board_db, no_floats, False, gains_db, any_gain, no_floats, 0.0, False, cutoff_mw)
+    _, take, taken, _, interference, lock, lost, bounds = _begin(
+        heard, p_mw, slots, tx_ids, air_mw, transmitting, locked_tx, power_mw, last_s, start_s, psdus, log_success,
+        interfered, min_sinr, tx_id, now, psdu, noise_mw, floor_mw, capture, capture_db, sync_db, preamble_s, bit_s,
+        coefficients, rates, zero_sinr)  # (on no rows: nothing)
+    return found, heard, p_mw, take, taken, interference, lock, lost, bounds
+
+
 def _end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
          now: float, locked_tx: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
          interfered: np.ndarray, min_sinr: np.ndarray, log_success: np.ndarray, noise_mw: float, floor_mw: float,
@@ -290,7 +326,7 @@ def _sort_out(mine: np.ndarray, ok: np.ndarray, hit: np.ndarray, rssi_dbm: np.nd
 
 def _compile() -> None:
     global _log_success, _signals_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
-    global _grouped, _begin, _end, _sort_out, _compiled
+    global _grouped, _begin, _arrive, _end, _sort_out, _compiled
     from numba import njit
 
     _log_success = njit(cache=True)(_log_success)  # first: the loops below call these by their global names
@@ -300,6 +336,7 @@ def _compile() -> None:
     _heard, _kept_links, _milliwatts = (njit(cache=True)(f) for f in (_heard, _kept_links, _milliwatts))
     _grouped = njit(cache=True)(_grouped)
     _begin, _end, _sort_out = (njit(cache=True)(f) for f in (_begin, _end, _sort_out))
+    _arrive = njit(cache=True)(_arrive)
     _compiled = True
 
 
@@ -325,6 +362,28 @@ def begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndar
                   state["last_s"], state["start_s"], state["psdu"], state["log_success"], state["interfered"],
                   state["min_sinr"], tx_id, now, psdu, noise_mw, floor_mw, capture, capture_db, sync_db,
                   phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
+
+
+def arrive(rows: np.ndarray, d_m: np.ndarray, links: tuple[np.ndarray, np.ndarray, bool], tx_dbm: float, config,
+           board_db: float, gains_db: tuple[np.ndarray, bool], cutoff_mw: float, slots: np.ndarray,
+           tx_ids: np.ndarray, air_mw: np.ndarray, state: dict[str, np.ndarray], tx_id: int, now: float, psdu: int,
+           noise_mw: float, floor_mw: float) -> tuple | None:
+    """``heard`` then ``begin`` in one call, for a medium without board offsets or fading: transmission
+    ``tx_id`` from a sender putting out ``tx_dbm`` reaches the ``rows`` in range (distances ``d_m``) with the
+    links ``links``: (rows, values, False), the values at those rows (ascending), or (unused, values, True), a
+    value for every row. Returns the rows heard and their powers, then ``begin``'s take, taken, interference,
+    lock, lost rows and bounds; None, with nothing changed, where a row's link is not among ``links``."""
+    if not _compiled:
+        _compile()
+    c = config
+    found, *out = _arrive(rows, d_m, *links, tx_dbm, 10 * c.path_loss_exponent, c.reference_loss_db,
+                          c.reference_distance_m, board_db, *gains_db, cutoff_mw, slots, tx_ids, air_mw,
+                          state["transmitting"], state["locked_tx"], state["power_mw"], state["last_s"],
+                          state["start_s"], state["psdu"], state["log_success"], state["interfered"],
+                          state["min_sinr"], tx_id, now, psdu, noise_mw, floor_mw, c.capture, c.capture_threshold_db,
+                          c.sync_threshold_db, phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS,
+                          RATES, phy.BER_ZERO_SINR)
+    return out if found else None
 
 
 def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np.ndarray, tx_id: int, now: float,
@@ -440,9 +499,14 @@ def warm() -> None:
     for node in range(3):
         network.add_node(node, (0.3 * node, 0.0, 0.05))
 
+    plain = RadioNetwork(env, RadioConfig(), lambda name: streams.setdefault(name, np.random.default_rng(len(streams))))
+    for node in range(3):
+        plain.add_node(node, (0.3 * node, 0.0, 0.05))
+
     def send() -> object:
         for node in (0, 1, 2, 0):
             network.send(node, bytes(10))
+            plain.send(node, bytes(10))  # (the second frame from node 0 runs ``arrive``)
             yield env.timeout(0.0005)
     env.process(send())
     env.run(0.1)

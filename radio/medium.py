@@ -507,7 +507,7 @@ class Medium:
         r["transmitting"][sender] = True
         rows, d_m = self._rows_in_range(frame.source)
         self._take_slot(tx)
-        if len(rows):
+        if len(rows) and not (self.compiled and self._arrive(tx, rows, d_m)):
             others = self.node_ids()[rows]
             if self.compiled:
                 tx.rows, tx.power_mw = self._heard_compiled(frame.source, others, d_m, rows)
@@ -527,6 +527,52 @@ class Medium:
         yield self.env.timeout(tx.end_s - now)
         self._end(tx)
 
+    def _arrive(self, tx: Transmission, rows: np.ndarray, d_m: np.ndarray) -> bool:
+        """``_heard_compiled``, ``_signals_start`` and the column on the air in one compiled call
+        (``air_compiled.arrive``) where its links are kept already and there are no board offsets, no fading
+        and no ordered log (the field's and the table's case); False, with nothing done, elsewhere."""
+        source, c = tx.frame.source, self.config
+        if (not air_compiled.one_call or self.ordered or self.shadowing.board_sigma_db or c.fading_sigma_db > 0
+                or not self.shadowing.sigma_db):
+            return False
+        if len(self._order) > LINK_ROWS_MAX:  # as _links_near_db: the links kept near the sender
+            kept = self._near_links.get(source)
+            if self._grid is None or kept is None or not len(kept[0]):
+                return False
+            links = (kept[0], kept[1], False)
+        else:  # as _links_db: a row of links per sender
+            kept = self._link_rows.get(source)
+            if kept is None or len(kept) != len(self._order):
+                return False
+            links = (rows, kept, True)
+        gains, _, any_gain = self.rx_gains_db()
+        src = self.nodes[source]
+        out = air_compiled.arrive(rows, d_m, links, src.tx_power_dbm + src.tx_gain_db, c,
+                                  self.shadowing.board_db(source), (gains, any_gain), self.cutoff_mw,
+                                  *self._air_slots(), self._air_mw, self.rows, tx.tx_id, self.env.now, tx.frame.psdu,
+                                  self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+        if out is None:
+            return False
+        tx.rows, tx.power_mw, take, taken, interference, lock, lost, bounds = out
+        if len(tx.rows):
+            self._started(tx, take, taken, interference, lock, lost, bounds)
+            tx.dense_mw[tx.rows] = tx.power_mw
+        return True
+
+    def _started(self, tx: Transmission, take: np.ndarray, taken: bool, interference: np.ndarray, lock: np.ndarray,
+                 lost: np.ndarray, bounds: np.ndarray) -> None:
+        """After ``air_compiled.begin``: the receptions capture took reported lost and the rows locked, then
+        the losses at the frame's start counted, by fate."""
+        if taken:
+            self._report_lost(tx.rows[take], "collision")
+            air_compiled.lock(tx.rows, lock, tx.power_mw, interference, tx.tx_id, self.env.now, tx.frame.psdu,
+                              INTERFERENCE_FLOOR_FACTOR * self.noise_mw, self.rows)
+        start = 0
+        for name, end in zip(LOSSES, bounds.tolist(), strict=True):
+            if end > start:
+                self.on_fates(tx.frame, lost[start:end], name)
+            start = end
+
     def _signals_start(self, tx: Transmission) -> None:
         """``tx`` reaches its receivers: each one is busy, locks onto it, or loses it at once."""
         r, rows, p, c = self.rows, tx.rows, tx.power_mw, self.config
@@ -536,14 +582,7 @@ class Medium:
                 rows, p, *self._air_slots(), self._air_mw, r, tx.tx_id, self.env.now, tx.frame.psdu, self.noise_mw,
                 floor, c.capture, c.capture_threshold_db, c.sync_threshold_db)
             if not self.ordered:
-                if taken:
-                    self._report_lost(rows[take], "collision")
-                    air_compiled.lock(rows, lock, p, interference, tx.tx_id, self.env.now, tx.frame.psdu, floor, r)
-                start = 0
-                for name, end in zip(LOSSES, bounds.tolist(), strict=True):
-                    if end > start:
-                        self.on_fates(tx.frame, lost[start:end], name)
-                    start = end
+                self._started(tx, take, taken, interference, lock, lost, bounds)
                 return
             busy, collided, lost = codes == air_compiled.BUSY, codes == air_compiled.COLLISION, codes != 0
             lost &= ~busy

@@ -17,6 +17,9 @@ import math
 
 import numpy as np
 
+keep_sort = True
+"""Whether a grid takes over the last grid's sort when no node changed cell; benchmarks turn it off."""
+
 
 class CellGrid:
     def __init__(self, xy: np.ndarray, cell_m: float, previous: CellGrid | None = None) -> None:
@@ -27,7 +30,7 @@ class CellGrid:
         self.cell_m = cell_m
         cells = np.floor(xy / cell_m).astype(np.int64)
         self.cells = cells
-        if (previous is not None and previous.cell_m == cell_m and previous.cells.shape == cells.shape
+        if (keep_sort and previous is not None and previous.cell_m == cell_m and previous.cells.shape == cells.shape
                 and np.array_equal(previous.cells, cells)):
             self.origin, self.rows_per_column = previous.origin, previous.rows_per_column
             self.order, self.sorted_keys = previous.order, previous.sorted_keys

@@ -131,6 +131,43 @@ def test_the_compiled_air_gives_numpys_floats_bit_for_bit(case, record, monkeypa
     assert len(compiled_raw) > 50
 
 
+ARRIVALS = {
+    "crowd_on_the_grid": (RadioConfig(tx_power_dbm=-25.0), 300, 40.0, {"duration_s": 0.1, "grid_min_nodes": 1}),
+    "capture_links_by_row": (RadioConfig(capture=True, shadowing_sigma_db=6.0), 14, 3.0, {}),
+    "unicast_acks": (RadioConfig(mac="csma"), 10, 2.0, {"unicast": True}),
+}
+"""The one-call arrival's cases: links kept near each sender on the grid, and a row of links per sender."""
+
+
+@pytest.mark.parametrize("case", sorted(ARRIVALS))
+def test_the_one_call_arrival_gives_the_floats_of_its_steps_and_of_numpy(case, monkeypatch):
+    """``air_compiled.arrive`` (links, heard, begin in one call, ``Medium._arrive``) against the same steps one
+    call each and against the numpy path: every fate and frame handed over, unrounded, and every count."""
+    from radio import air_compiled
+    from radio.medium import Medium
+
+    config, n, area, extra = ARRIVALS[case]
+    if case == "crowd_on_the_grid":
+        monkeypatch.setattr("radio.medium.LINK_ROWS_MAX", 1)  # links kept around each sender
+    arrivals = []
+    one_call = Medium._arrive
+
+    def counted(self, tx, rows, d_m):
+        done = one_call(self, tx, rows, d_m)
+        arrivals.append(done)
+        return done
+    runs = []
+    for compiled, fused in ((True, True), (True, False), (False, False)):
+        monkeypatch.setattr(air_compiled, "enabled", compiled)
+        monkeypatch.setattr(Medium, "_arrive", counted if fused else lambda *args: False)
+        raw = []
+        runs.append((traffic("array", config, n, area, record=False, raw=raw, **extra), raw))
+    assert runs[0] == runs[1] == runs[2] and len(runs[0][1]) > 50
+    assert sum(arrivals) > 100  # most frames arrived in one call (a sender's first draws its links)
+    fates = runs[0][0][3]
+    assert fates.get(("data", "collision"), 0) + fates.get(("data", "busy"), 0) > 10
+
+
 def test_the_compiled_channel_energy_is_numpys_bit_for_bit():
     """Carrier sense's energy at every node, every 0.2 ms of the crowd, compiled and through the numpy path
     (the same medium, so the same frames on the air): a sum's order would not show in the fates."""
