@@ -24,7 +24,7 @@ def scene(marker="disc"):
 
 def pipeline_rms(camera, marker, trials=4, seed=1):
     rng = np.random.default_rng(seed)
-    pipe = Pipeline(camera, scene(marker), config=PipelineConfig(max_tracks=10))
+    pipe = Pipeline(camera, scene(marker))  # 64 tracks, but the 10 seeded are the tracks
     errors, headings, missing = [], [], 0
     for _ in range(trials):
         poses = np.array(random_poses(10, (0, 0, 1.5, 0.9), 0.0355, rng, clearance_m=0.02))

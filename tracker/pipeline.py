@@ -79,16 +79,20 @@ class Pipeline:
         self.kernel = np.ones((config.open_kernel_px, config.open_kernel_px), np.uint8)
         self.tracks: dict[int, tuple[np.ndarray, int]] = {}  # id -> (position, frames unseen)
         self.next_id = 0
+        self.seeded: list[int] | None = None  # the ids ``seed`` started
         self.frame_number = 0
         if scene.marker == "aruco":
             self.aruco = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_250),
                                                  cv2.aruco.DetectorParameters())
 
     def seed(self, positions: dict[int, tuple[float, float]]) -> None:
-        """Start tracks at known positions with known ids (the operator's initialisation)."""
+        """Start tracks at known positions with known ids (the operator's initialisation). With SwisTrack's
+        tracking these are then the tracks, whatever ``max_tracks`` says: a track never seen would take any
+        blob before a seeded one could (its cost is -1)."""
         for track_id, xy in positions.items():
             self.tracks[track_id] = (np.asarray(xy, float), 0)
         self.next_id = max(self.next_id, max(positions, default=-1) + 1)
+        self.seeded = sorted(self.tracks)
 
     def expected_area_px(self, world_xy: np.ndarray) -> float:
         """One robot's top as seen at ``world_xy``: smaller far from a tilted camera."""
@@ -187,11 +191,11 @@ class Pipeline:
 
     def _associate(self, blobs: list[Blob], fixed: int | None) -> tuple[dict[int, Blob], set[int]]:
         """Greedy nearest neighbour: the closest track and blob join, then the closest of the rest, until
-        the closest left is farther than ``max_distance_m``. ``fixed``: the tracks are ids 0..fixed-1, and one
-        not yet seen is at distance -1 from every blob (SwisTrack's cost), else the tracks held. Ties go to
-        the lower track id, then the earlier blob (SwisTrack's scan keeps the first minimum). Returns the blob
-        of each track that has one, and the blobs (by index) claimed."""
-        ids = range(fixed) if fixed is not None else sorted(self.tracks)
+        the closest left is farther than ``max_distance_m``. ``fixed``: the tracks are ids 0..fixed-1 (or those
+        seeded), and one not yet seen is at distance -1 from every blob (SwisTrack's cost); else the tracks
+        held. Ties go to the lower track id, then the earlier blob (SwisTrack's scan keeps the first minimum).
+        Returns the blob of each track that has one, and the blobs (by index) claimed."""
+        ids = sorted(self.tracks) if fixed is None else self.seeded if self.seeded is not None else range(fixed)
         pairs = sorted(
             (float(np.linalg.norm(blob.world - self.tracks[i][0])) if i in self.tracks else -1.0, i, k)
             for i in ids for k, blob in enumerate(blobs))
