@@ -49,11 +49,10 @@ they saw. Its rate in the last line is from the start, where the first
 second draws every sender's link shadowing; one more run gives the steady
 state (1 s after 1.2 s), and three more undo the cell grid, the
 compiled signal sums and segments (``radio/air_compiled.py``) and the
-compiled range query in that steady state. Two more optimizations give the
-same floats on and off, so one field run measures each, switched on and off
-in turn: ``one_call`` (a frame's links, received powers and start in one
-compiled call, ``air_compiled.arrive``) and ``keep_sort`` (the cell grid
-keeps the last physics step's sort while no node changed cell).
+compiled range query in that steady state. One more gives the same floats on
+and off, so one field run measures it, switched on and off in turn:
+``one_call`` (a frame's links, received powers and start in one compiled
+call, ``air_compiled.arrive``).
 
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
                              [--field N] [--field-duration S] [--table N]
@@ -75,7 +74,7 @@ import time
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import air_compiled, links_compiled, medium, neighbours, range_query_compiled  # noqa: E402
+from radio import air_compiled, links_compiled, medium, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -348,7 +347,7 @@ def main() -> None:
         print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {steady['rtf'] / off['rtf']:.2f}")
     slots = 12
-    for name, on, off in alternating(args.field, (("one_call", air_compiled), ("keep_sort", neighbours)), slots):
+    for name, on, off in alternating(args.field, (("one_call", air_compiled),), slots):
         print(f"  field, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s on, "
               f"{off:.2f} s off, ratio {off / on:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)

@@ -179,7 +179,6 @@ class Medium:
         self._rx_gains: tuple[np.ndarray, float, bool] = (np.zeros(0), 0.0, False)
         self._positions: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros((0, 3)))
         self._grid: tuple[np.ndarray, CellGrid] | None = None
-        self._last_grid: CellGrid | None = None  # the grid of the last positions (its sort may still hold)
         self._max_range: tuple[int, float] = (0, 0.0)  # (nodes, the largest cutoff range among them)
         self._cutoff_ranges: dict[int, tuple[int, float]] = {}  # source -> (nodes, its cutoff range then)
         self.grid_min_nodes: int | None = GRID_MIN_NODES
@@ -349,8 +348,7 @@ class Medium:
             if nodes != len(self._order):
                 cell_m = max(self.cutoff_range_m(i) for i in self._order) + LINK_MARGIN_M
                 self._max_range = (len(self._order), cell_m)
-            self._grid = (where, CellGrid(where[:, :2], cell_m, self._last_grid))
-            self._last_grid = self._grid[1]
+            self._grid = (where, CellGrid(where[:, :2], cell_m))
         return self._grid[1]
 
     def in_range(self, source: int) -> tuple[list[int], np.ndarray]:

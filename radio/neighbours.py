@@ -17,26 +17,14 @@ import math
 
 import numpy as np
 
-keep_sort = True
-"""Whether a grid takes over the last grid's sort when no node changed cell; benchmarks turn it off."""
-
 
 class CellGrid:
-    def __init__(self, xy: np.ndarray, cell_m: float, previous: CellGrid | None = None) -> None:
-        """``xy``: (N, 2) positions by row; ``cell_m``: the cell side, at least the largest query radius.
-        ``previous``: the grid of the last positions; where every node is still in the same cell (nodes
-        move millimetres a physics step, cells are metres wide), its sort is this one's and is taken over
-        (on the 10,000-robot field: 0.1 ms against 0.9 ms a step)."""
+    def __init__(self, xy: np.ndarray, cell_m: float) -> None:
+        """``xy``: (N, 2) positions by row; ``cell_m``: the cell side, at least the largest query radius."""
         self.cell_m = cell_m
         cells = np.floor(xy / cell_m).astype(np.int64)
-        self.cells = cells
-        if (keep_sort and previous is not None and previous.cell_m == cell_m and previous.cells.shape == cells.shape
-                and np.array_equal(previous.cells, cells)):
-            self.origin, self.rows_per_column = previous.origin, previous.rows_per_column
-            self.order, self.sorted_keys = previous.order, previous.sorted_keys
-            return
         self.origin = cells.min(axis=0) - 1 if len(cells) else np.zeros(2, np.int64)
-        cells = cells - self.origin  # every cell index >= 1, so a query's neighbour cells are >= 0
+        cells -= self.origin  # every cell index >= 1, so a query's neighbour cells are >= 0
         self.rows_per_column = int(cells[:, 1].max()) + 2 if len(cells) else 1
         keys = cells[:, 0] * self.rows_per_column + cells[:, 1]
         self.order = np.argsort(keys, kind="stable")  # rows by cell, in row order within a cell

@@ -292,19 +292,3 @@ def test_the_compiled_range_query_is_the_grid_query_bit_for_bit():
             found += len(compiled_rows)
     assert checked > 150 and found > 1000
 
-
-def test_a_grid_taking_over_the_last_grids_sort_is_a_fresh_grid():
-    """``CellGrid(..., previous)``: nodes that moved within their cells keep the sort; one that crossed into
-    another cell, or a node more, and the grid is built afresh. Either way it answers as a fresh one."""
-    from radio.neighbours import CellGrid
-    rng = np.random.default_rng(5)
-    xy = rng.uniform(0, 200.0, (2000, 2))
-    first = CellGrid(xy, 20.0)
-    nudged = xy + 0.01 * ((np.floor(xy / 20.0) + 0.5) * 20.0 - xy)  # a step towards the middle of its cell
-    crossed = nudged.copy()
-    crossed[1] += 20.0  # one cell over
-    for moved, kept in ((nudged, True), (crossed, False), (np.vstack([nudged, [[5.0, 5.0]]]), False)):
-        taken, fresh = CellGrid(moved, 20.0, first), CellGrid(moved, 20.0)
-        assert (taken.order is first.order) == kept
-        for x, y in moved[::97]:
-            assert taken.candidates(x, y).tolist() == fresh.candidates(x, y).tolist()
