@@ -25,9 +25,10 @@ lost receivers grouped by fate) and so is its end (``end``, then
 ``sort_out`` after the error draws): on the field a transmission's glue of
 small numpy calls between the loops cost more than the loops (the
 10,000-robot field of ``bench/scale.py`` 1.2-1.3x, in side-by-side runs).
-Where the links are kept already and there are no board offsets or fading
-(the field, the table), ``arrive`` takes the links, received powers and the
-start in one call instead of three and the medium's Python between them.
+Where there are no board offsets or fading (the field, the table),
+``arrive`` takes the links, received powers and the start in one call
+instead of three and the medium's Python between them (a sender's links
+drawn first where they are not kept yet).
 
 numpy evaluates ``exp``, ``log10`` and ``log1p`` of float64 with the C
 library's functions on this machine's SIMD level (AVX2), and so does the

@@ -444,8 +444,13 @@ class Medium:
                     return kept[1][at]
         where = self.positions()
         sx, sy, sz = where[self.row_of[source]]
-        near = self._grid_for(where).candidates(sx, sy)
-        near = near[distances_m(where[near], sx, sy, sz) <= self.cutoff_range_m(source) + LINK_MARGIN_M]
+        reach_m = self.cutoff_range_m(source) + LINK_MARGIN_M
+        if range_query_compiled.enabled:  # the same rows, but for the sender's own (never a receiver)
+            near, _ = range_query_compiled.rows_in_range(self._grid_for(where), where, self.node_ids(), source,
+                                                         (sx, sy, sz), reach_m)
+        else:
+            near = self._grid_for(where).candidates(sx, sy)
+            near = near[distances_m(where[near], sx, sy, sz) <= reach_m]
         values = self.shadowing.links_db(source, self.node_ids()[near])
         self._near_links[source] = (near, values)
         return values[np.searchsorted(near, rows)]
@@ -527,30 +532,30 @@ class Medium:
 
     def _arrive(self, tx: Transmission, rows: np.ndarray, d_m: np.ndarray) -> bool:
         """``_heard_compiled``, ``_signals_start`` and the column on the air in one compiled call
-        (``air_compiled.arrive``) where its links are kept already and there are no board offsets, no fading
-        and no ordered log (the field's and the table's case); False, with nothing done, elsewhere."""
+        (``air_compiled.arrive``) where there are no board offsets, no fading and no ordered log (the field's
+        and the table's case); False, with nothing done, elsewhere. The links are those kept (drawn first, as
+        ``_links_db`` draws them, where they are not)."""
         source, c = tx.frame.source, self.config
         if (not air_compiled.one_call or self.ordered or self.shadowing.board_sigma_db or c.fading_sigma_db > 0
                 or not self.shadowing.sigma_db):
             return False
         if len(self._order) > LINK_ROWS_MAX:  # as _links_near_db: the links kept near the sender
-            kept = self._near_links.get(source)
-            if self._grid is None or kept is None or not len(kept[0]):
-                return False
-            links = (kept[0], kept[1], False)
+            kept = self._near_links.get(source) if self._grid is not None else None
+            links = (kept[0], kept[1], False) if kept is not None and len(kept[0]) else None
         else:  # as _links_db: a row of links per sender
             kept = self._link_rows.get(source)
-            if kept is None or len(kept) != len(self._order):
-                return False
-            links = (rows, kept, True)
+            links = (rows, kept, True) if kept is not None and len(kept) == len(self._order) else None
         gains, _, any_gain = self.rx_gains_db()
         src = self.nodes[source]
-        out = air_compiled.arrive(rows, d_m, links, src.tx_power_dbm + src.tx_gain_db, c,
-                                  self.shadowing.board_db(source), (gains, any_gain), self.cutoff_mw,
-                                  *self._air_slots(), self._air_mw, self.rows, tx.tx_id, self.env.now, tx.frame.psdu,
-                                  self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
-        if out is None:
-            return False
+        out = None
+        while out is None:
+            if links is None:  # a sender's first frame, or a receiver beyond its kept links: drawn as the steps draw
+                links = (rows, self._links_db(source, self.node_ids()[rows], rows), False)
+            out = air_compiled.arrive(rows, d_m, links, src.tx_power_dbm + src.tx_gain_db, c,
+                                      self.shadowing.board_db(source), (gains, any_gain), self.cutoff_mw,
+                                      *self._air_slots(), self._air_mw, self.rows, tx.tx_id, self.env.now,
+                                      tx.frame.psdu, self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+            links = None
         tx.rows, tx.power_mw, take, taken, interference, lock, lost, bounds = out
         if len(tx.rows):
             self._started(tx, take, taken, interference, lock, lost, bounds)
