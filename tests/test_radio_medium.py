@@ -163,7 +163,7 @@ def test_the_one_call_arrival_gives_the_floats_of_its_steps_and_of_numpy(case, m
         raw = []
         runs.append((traffic("array", config, n, area, record=False, raw=raw, **extra), raw))
     assert runs[0] == runs[1] == runs[2] and len(runs[0][1]) > 50
-    assert sum(arrivals) > 100  # most frames arrived in one call (a sender's first draws its links)
+    assert len(arrivals) > 100 and all(arrivals)  # every frame arrived in one call (a first one drew its links)
     fates = runs[0][0][3]
     assert fates.get(("data", "collision"), 0) + fates.get(("data", "busy"), 0) > 10
 
