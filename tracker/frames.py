@@ -23,7 +23,8 @@ class TrackerFrame:
     frame_number: int
     tracks: tuple[Track, ...]
     events: dict[str, int] = field(default_factory=dict)
-    """Counts of what went wrong in this frame (merged blobs, lost tracks, new tracks)."""
+    """Counts of what went wrong in this frame (the image pipeline's: blobs, merged blobs, blobs no track
+    claimed, and with ``tracking="open"`` lost and new tracks)."""
 
     def positions(self, robots: int) -> tuple[tuple[float, float] | None, ...]:
         """Positions indexed by id for ids 0..robots-1 (None where not tracked)."""
