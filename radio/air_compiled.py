@@ -507,7 +507,7 @@ def warm() -> None:
     def send() -> object:
         for node in (0, 1, 2, 0):
             network.send(node, bytes(10))
-            plain.send(node, bytes(10))  # (the second frame from node 0 runs ``arrive``)
+            plain.send(node, bytes(10))  # (no board offsets or fading: its frames run ``arrive``)
             yield env.timeout(0.0005)
     env.process(send())
     env.run(0.1)
