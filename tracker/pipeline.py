@@ -77,7 +77,7 @@ class Pipeline:
         self.calibration = calibration or Calibration.for_camera(camera, scene.table_m, scene.robot_height_m)
         self.background = background(camera, scene).astype(np.int16)
         self.kernel = np.ones((config.open_kernel_px, config.open_kernel_px), np.uint8)
-        self.tracks: dict[int, tuple[np.ndarray, int]] = {}  # id -> (position, frames unseen)
+        self.tracks: dict[int, tuple[np.ndarray, int]] = {}  # id -> (last position, frames unseen: "open" only)
         self.next_id = 0
         self.seeded: list[int] | None = None  # the ids ``seed`` started
         self.frame_number = 0
@@ -208,9 +208,4 @@ class Pipeline:
                 continue
             assigned[track_id] = blobs[k]
             used.add(k)
-        if fixed is not None:
-            for track_id in ids:
-                if track_id in self.tracks and track_id not in assigned:
-                    pos, unseen = self.tracks[track_id]
-                    self.tracks[track_id] = (pos, unseen + 1)
         return assigned, used
