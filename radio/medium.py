@@ -547,15 +547,15 @@ class Medium:
             links = (rows, kept, True) if kept is not None and len(kept) == len(self._order) else None
         gains, _, any_gain = self.rx_gains_db()
         src = self.nodes[source]
-        out = None
-        while out is None:
-            if links is None:  # a sender's first frame, or a receiver beyond its kept links: drawn as the steps draw
-                links = (rows, self._links_db(source, self.node_ids()[rows], rows), False)
-            out = air_compiled.arrive(rows, d_m, links, src.tx_power_dbm + src.tx_gain_db, c,
-                                      self.shadowing.board_db(source), (gains, any_gain), self.cutoff_mw,
-                                      *self._air_slots(), self._air_mw, self.rows, tx.tx_id, self.env.now,
-                                      tx.frame.psdu, self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
-            links = None
+
+        def one_call(links: tuple[np.ndarray, np.ndarray, bool]) -> tuple | None:
+            return air_compiled.arrive(rows, d_m, links, src.tx_power_dbm + src.tx_gain_db, c,
+                                       self.shadowing.board_db(source), (gains, any_gain), self.cutoff_mw,
+                                       *self._air_slots(), self._air_mw, self.rows, tx.tx_id, self.env.now,
+                                       tx.frame.psdu, self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+        out = None if links is None else one_call(links)
+        if out is None:  # a sender's first frame, or a receiver beyond its kept links: drawn as the steps draw them
+            out = one_call((rows, self._links_db(source, self.node_ids()[rows], rows), False))
         tx.rows, tx.power_mw, take, taken, interference, lock, lost, bounds = out
         if len(tx.rows):
             self._started(tx, take, taken, interference, lock, lost, bounds)
