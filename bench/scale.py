@@ -27,6 +27,10 @@ Before/after ratios of each optimization, measured in this run:
   turn;
 - the explicit drive's step compiled (``testbed.drive_compiled``, any N)
   against its numpy version: one physics step;
+- up to 128 robots, within one run, switched on and off in turn: reads and
+  pushes through arrays lent to pymunk's batch iterators
+  (``testbed.bodies.enabled``) and a tick's sensing in one compiled call
+  (``testbed.population_sensing_compiled``);
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
   with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``), and
   the IR readings, floor readings and encoder counts compiled
@@ -79,9 +83,11 @@ from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
 from testbed import (  # noqa: E402
+    bodies,
     drive_compiled,
     encoders_compiled,
     floor_compiled,
+    population_sensing_compiled,
     proximity_compiled,
     raycast_compiled,
 )
@@ -186,18 +192,12 @@ def subprocess_one(n: int, interface: str, radio: bool, duration_s: float, undo:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def alternating(n: int, switches: tuple[tuple[str, object], ...], slots: int = 12,
+def alternating(world: World, t_s: float, switches: tuple[tuple[str, object], ...], slots: int = 12,
                 slot_s: float = 0.1) -> list[tuple[str, float, float]]:
-    """The wall time of the field with each switch (a module's flag) on and off, in turn within one run, in
-    slots of ``slot_s`` simulated after the 1.2 s in which the links are drawn: these optimizations give the
-    same floats, so one run serves both sides, and slots seconds apart see the same machine (its speed
-    drifts by tens of percent from minute to minute here)."""
-    from runs.kernels import warm_all
-
-    warm_all()
-    world, _, _ = build(n, "population", True, field=True)
-    t_s = 1.2
-    world.run(t_s)
+    """The wall time of ``world``'s run from ``t_s`` with each switch (a module's flag) on and off, in turn
+    within one run, in slots of ``slot_s`` simulated: these optimizations give the same floats, so one run
+    serves both sides, and slots seconds apart see the same machine (its speed drifts by tens of percent from
+    minute to minute here)."""
     out = []
     for name, module in switches:
         wall = {True: 0.0, False: 0.0}
@@ -211,6 +211,16 @@ def alternating(n: int, switches: tuple[tuple[str, object], ...], slots: int = 1
         setattr(module, name, True)
         out.append((name, wall[True], wall[False]))
     return out
+
+
+def warmed(n: int, radio: bool, field: bool, t_s: float) -> World:
+    """A population world run for ``t_s`` (the field's first 1.2 s draw its links), every kernel loaded."""
+    from runs.kernels import warm_all
+
+    warm_all()
+    world, _, _ = build(n, "population", radio, field=field)
+    world.run(t_s)
+    return world
 
 
 def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float]:
@@ -313,6 +323,12 @@ def main() -> None:
             off = subprocess_one(n, "population", False, per[0]["duration_s"], ("compiled_sensing",))
             print(f"  N={n:>5} whole run, radio off: compiled readings, floor and encoders rtf {per[0]['rtf']:.2f}, "
                   f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
+            slot_s = min(2.0, max(0.1, 20.0 / n))
+            switches = (("enabled", bodies), ("enabled", population_sensing_compiled))
+            for (_, module), (_, on, off) in zip(switches, alternating(warmed(n, False, False, 1.0), 1.0, switches,
+                                                                        20, slot_s), strict=True):
+                print(f"  N={n:>5} one run, radio off, {module.__name__}.enabled on and off in turn (20 slots of "
+                      f"{slot_s:g} s each): {on:.3f} s on, {off:.3f} s off, ratio {off / on:.2f}")
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
     on = subprocess_one(n_radio, "population", True, d_radio)
@@ -347,7 +363,7 @@ def main() -> None:
         print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {steady['rtf'] / off['rtf']:.2f}")
     slots = 12
-    for name, on, off in alternating(args.field, (("one_call", air_compiled),), slots):
+    for name, on, off in alternating(warmed(args.field, True, True, 1.2), 1.2, (("one_call", air_compiled),), slots):
         print(f"  field, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s on, "
               f"{off:.2f} s off, ratio {off / on:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)

@@ -14,6 +14,7 @@ from testbed import (
     drive_compiled,
     encoders_compiled,
     floor_compiled,
+    population_sensing_compiled,
     proximity_compiled,
     raycast_compiled,
     segment_query_compiled,
@@ -21,7 +22,8 @@ from testbed import (
 )
 
 KERNELS = (segment_query_compiled, proximity_compiled, floor_compiled, sensing_compiled, encoders_compiled,
-           raycast_compiled, drive_compiled, range_query_compiled, air_compiled, links_compiled)
+           raycast_compiled, population_sensing_compiled, drive_compiled, range_query_compiled, air_compiled,
+           links_compiled)
 
 
 def warm_all() -> float:

@@ -7,6 +7,17 @@ table reads the angle and velocity of every body in the space into numpy
 arrays, and writes the control bodies' velocities back in one call. The rows
 follow pymunk's iteration order, which changes when bodies are added, so the
 row of each body is looked up again whenever the body ids change.
+
+Where the space counts its adds and removes (``CountingSpace.changes``), the
+reads and pushes skip ``pymunk.batch``'s Python (a C struct made and a
+function looked up per call, the floats copied out of its own array): the
+table lends pymunk's batch iterators arrays of its own, in structs made once,
+and calls ``cpSpaceEachBody`` itself. These are the same C functions on the
+same fields, so the floats are the same (tested). pymunk's arrays grow by
+``realloc`` when a read nears their end, which on an array lent from numpy
+would be a crash: so the lent arrays hold ``SLACK`` more values than the
+bodies need, and are sized by a read through ``pymunk.batch`` after every
+add or remove, the only way the number of bodies changes.
 """
 
 from __future__ import annotations
@@ -14,11 +25,41 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 import pymunk.batch as batch
+from pymunk._chipmunk import ffi, lib
 
 F = batch.BodyFields
 FLAGS = F.BODY_ID | F.ANGLE | F.POSITION | F.VELOCITY | F.ANGULAR_VELOCITY
 WRITE = F.VELOCITY | F.ANGULAR_VELOCITY
 PUSH = F.FORCE | F.TORQUE
+enabled = True
+"""Whether reads and pushes go through the arrays lent to pymunk, where the space counts its changes; benchmarks
+turn it off."""
+SLACK = 8
+"""Values a lent array holds beyond what a read writes: pymunk reallocates its array when a push finds fewer
+than three free."""
+_GET = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
+_SET = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
+
+
+class _Lent:
+    """Arrays of ours lent to pymunk's batch iterators, in C structs made once."""
+
+    def __init__(self, fields: batch.BodyFields, floats: np.ndarray, ints: np.ndarray) -> None:
+        self.floats, self.ints = floats, ints  # kept alive while pymunk holds their addresses
+        self.float_array = ffi.new("pmFloatArray *")
+        self.float_array.max = floats.size
+        self.float_array.arr = ffi.cast("cpFloat *", ffi.from_buffer(floats))
+        self.int_array = ffi.new("pmIntArray *")
+        self.int_array.max = ints.size
+        self.int_array.arr = ffi.cast("uintptr_t *", ffi.from_buffer(ints))
+        self.data = ffi.new("pmBatchedData *")
+        self.data.fields = fields.value
+        self.data.floatArray, self.data.intArray = self.float_array, self.int_array
+
+    def each_body(self, space: pymunk.Space, function: ffi.CData) -> None:
+        """Every body through ``function`` (get: append to the arrays; set: take from them), from the start."""
+        self.float_array.num = self.int_array.num = 0
+        lib.cpSpaceEachBody(space._space, function, self.data)
 
 
 class BodyTable:
@@ -45,6 +86,9 @@ class BodyTable:
         self._pose_index = (np.zeros((0, 1), int), np.zeros(3, int))
         self.state = np.zeros((0, self.stride))
         self._push: tuple[np.ndarray, batch.Buffer] | None = None
+        self._lent: tuple[int, _Lent] | None = None
+        """The space's change count and the arrays lent for reads, sized by the read after it last changed."""
+        self._lent_push: _Lent | None = None
 
     def add(self, body: pymunk.Body, control: pymunk.Body | None) -> None:
         """``control``: the robot's kinematic control body (joint drive), or None (explicit drive)."""
@@ -56,9 +100,23 @@ class BodyTable:
 
     def read(self) -> np.ndarray:
         """(bodies in the space, stride) floats; robot i's row is ``rows[i]``."""
-        self._buffer.clear()
-        batch.get_space_bodies(self.space, FLAGS, self._buffer)
-        ids = bytes(self._buffer.int_buf())
+        changes = getattr(self.space, "changes", None)
+        lent = self._lent
+        if enabled and lent is not None and lent[0] == changes:
+            lent = lent[1]
+            lent.each_body(self.space, _GET)
+            count = lent.int_array.num
+            ids = lent.ints[:count].tobytes()
+            state = lent.floats[:count * self.stride].reshape(count, self.stride).copy()
+        else:
+            self._buffer.clear()
+            batch.get_space_bodies(self.space, FLAGS, self._buffer)
+            ids = bytes(self._buffer.int_buf())
+            state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
+            if enabled and changes is not None:  # lend arrays this size until the space changes
+                count = len(state)
+                self._lent = (changes, _Lent(FLAGS, np.zeros(count * self.stride + SLACK),
+                                             np.zeros(count + SLACK, np.uintp)))
         if ids != self._ids:  # compared as bytes: numpy's array_equal cost as much as the read
             row_of = {int(i): r for r, i in enumerate(np.frombuffer(ids, np.uintp))}
             self.rows = np.array([row_of[b.id] for b in self.bodies], int)
@@ -66,7 +124,7 @@ class BodyTable:
             self._pose_index = (self.rows[:, None], np.array([self.col[F.POSITION], self.col[F.POSITION] + 1,
                                                               self.col[F.ANGLE]]))
             self._ids = ids
-        self.state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
+        self.state = state
         return self.state
 
     def current(self, step: int) -> np.ndarray:
@@ -116,21 +174,25 @@ class BodyTable:
     def push_buffer(self) -> np.ndarray:
         """Zeros, one row per body in the space: ``push`` applies its force and torque columns.
 
-        The same array every step while the space holds as many bodies, lent to pymunk once
-        (``Buffer.set_float_buf`` keeps it, without a copy), so a step allocates nothing here."""
+        The same array every step while the space holds as many bodies, lent to pymunk once (without a
+        copy), so a step allocates nothing here."""
         shape = (len(self.state), self.push_stride)
         if self._push is None or self._push[0].shape != shape:
             out = np.zeros(shape)
             buffer = batch.Buffer()
             buffer.set_float_buf(out)
             self._push = (out, buffer)
+            self._lent_push = _Lent(PUSH, out.reshape(-1), np.zeros(1, np.uintp))
         else:
             self._push[0].fill(0.0)
         return self._push[0]
 
     def push(self) -> None:
         """Apply the force and torque columns of the array ``push_buffer`` returned last."""
-        batch.set_space_bodies(self.space, PUSH, self._push[1])
+        if enabled and self._lent is not None and self._lent[0] == getattr(self.space, "changes", None):
+            self._lent_push.each_body(self.space, _SET)  # the bodies are those the array was made for
+        else:
+            batch.set_space_bodies(self.space, PUSH, self._push[1])
 
     def _write(self, rows: np.ndarray, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
         v, w = self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY]

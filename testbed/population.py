@@ -25,7 +25,13 @@ import numpy as np
 import simpy
 
 from agents.api import PopulationAgent, PopulationInfo, PopulationObservation, RxBatch
-from testbed import encoders_compiled, floor_compiled, proximity_compiled, raycast_compiled
+from testbed import (
+    encoders_compiled,
+    floor_compiled,
+    population_sensing_compiled,
+    proximity_compiled,
+    raycast_compiled,
+)
 from testbed.arena import Arena
 from testbed.raycast import ray_distances_m
 from testbed.robot import Robot
@@ -61,19 +67,28 @@ class Population:
         """Robot id -> its row here (-1: not in this population), for the frames it receives."""
         self.row_by_id[self.ids] = np.arange(len(self.ids))
         self._pending: list[tuple[list[int], bytes, int, list[float], float]] = []
+        self.sensing_kit: tuple[np.ndarray, bool] | None = None
+        """The constants ``population_sensing_compiled`` packs, made at the first tick (and its noise flag)."""
         world.join_population(self, self.robots)
         agent.reset(PopulationInfo(tuple(int(i) for i in self.ids), spec, self.period_s, dict(params or {}),
                                    streams.get(f"population/{name}/agent")))
         world.env.process(self._control(phase_s))
 
     # --- sensing ------------------------------------------------------------------------
-    def proximity_distances_m(self) -> np.ndarray:
+    def _all_poses(self) -> np.ndarray:
+        """Every robot's pose from the physics step's read; this population's own kept in ``poses``."""
         world = self.world
         bodies = world.bodies
         bodies.current(world.physics_steps)  # the physics step's read, if it made one at this step
         poses = bodies.poses()
         if len(self.radii_m) != len(world.robots):  # robots were added since the last tick
             self.radii_m = np.array([r.platform.radius_m for r in world.robots])
+        self.poses = poses[self.ids]
+        return poses
+
+    def proximity_distances_m(self) -> np.ndarray:
+        world = self.world
+        poses = self._all_poses()
         sweep = raycast_compiled.ray_distances_m if raycast_compiled.use_for(len(poses)) else ray_distances_m
         everyone = sweep(poses, self.radii_m, self.offsets_m, self.angles_rad, self.platform.proximity_table[-1][0],
                          self.walls)
@@ -82,12 +97,15 @@ class Population:
             for row, robot in enumerate(self.robots):
                 distances[row] = np.minimum(distances[row], robot.proximity.distances_m(
                     world.space, robot.body, robot.query_filter))
-        self.poses = poses[self.ids]
         return distances
 
     def observe(self, t_s: float, tick: int) -> PopulationObservation:
-        """Every robot's readings; each sensor's arithmetic in one compiled loop (``proximity_compiled``,
-        ``floor_compiled``, ``encoders_compiled``: the same floats as the arrays below, tested)."""
+        """Every robot's readings: in one compiled call where it applies (``population_sensing_compiled``),
+        else each sensor's arithmetic in a compiled loop of its own (``proximity_compiled``,
+        ``floor_compiled``, ``encoders_compiled``): the same floats as the arrays below, tested."""
+        if population_sensing_compiled.applies(self):
+            readings = population_sensing_compiled.readings(self, self._all_poses())
+            return PopulationObservation(t_s, tick, *readings, self.collect_rx())
         distances = self.proximity_distances_m()
         return PopulationObservation(t_s, tick, self._proximity(distances), self._floor(), self._steps(),
                                      self.collect_rx())

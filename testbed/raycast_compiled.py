@@ -57,29 +57,43 @@ def _capsule_alpha(ox: float, oy: float, dx: float, dy: float, ax: float, ay: fl
     return min(best, _disc_alpha(ox, oy, dx, dy, ax, ay, r), _disc_alpha(ox, oy, dx, dy, bx, by, r))
 
 
-def _sweep(poses: np.ndarray, radii: np.ndarray, offsets: np.ndarray, angles: np.ndarray, range_m: float,
-           starts: np.ndarray, ends: np.ndarray, wall_radius: float) -> np.ndarray:
-    n, k = poses.shape[0], angles.shape[0]
-    out = np.empty((n, k))
+def _sweep_robot(i: int, poses: np.ndarray, radii: np.ndarray, offsets: np.ndarray, ca: np.ndarray,
+                 sa: np.ndarray, range_m: float, starts: np.ndarray, ends: np.ndarray, wall_radius: float,
+                 out: np.ndarray) -> None:
+    """Robot ``i``'s rays into ``out`` (one per sensor); ``ca``, ``sa``: each ray's end in the robot's frame."""
+    n = poses.shape[0]
+    x, y, h = poses[i, 0], poses[i, 1], poses[i, 2]
+    c, s = math.cos(h), math.sin(h)
+    for q in range(ca.shape[0]):
+        ox = x + c * offsets[q, 0] - s * offsets[q, 1]
+        oy = y + s * offsets[q, 0] + c * offsets[q, 1]
+        dx, dy = c * ca[q] - s * sa[q], s * ca[q] + c * sa[q]
+        best = math.inf
+        for j in range(n):
+            if j != i:
+                best = min(best, _disc_alpha(ox, oy, dx, dy, poses[j, 0], poses[j, 1], radii[j]))
+        for w in range(starts.shape[0]):
+            best = min(best, _capsule_alpha(ox, oy, dx, dy, starts[w, 0], starts[w, 1], ends[w, 0], ends[w, 1],
+                                            wall_radius))
+        out[q] = best * range_m
+
+
+def _ray_ends(angles: np.ndarray, range_m: float) -> tuple[np.ndarray, np.ndarray]:
+    k = angles.shape[0]
     ca = np.empty(k)
     sa = np.empty(k)
     for q in range(k):
         ca[q], sa[q] = range_m * math.cos(angles[q]), range_m * math.sin(angles[q])
+    return ca, sa
+
+
+def _sweep(poses: np.ndarray, radii: np.ndarray, offsets: np.ndarray, angles: np.ndarray, range_m: float,
+           starts: np.ndarray, ends: np.ndarray, wall_radius: float) -> np.ndarray:
+    n, k = poses.shape[0], angles.shape[0]
+    out = np.empty((n, k))
+    ca, sa = _ray_ends(angles, range_m)
     for i in range(n):
-        x, y, h = poses[i, 0], poses[i, 1], poses[i, 2]
-        c, s = math.cos(h), math.sin(h)
-        for q in range(k):
-            ox = x + c * offsets[q, 0] - s * offsets[q, 1]
-            oy = y + s * offsets[q, 0] + c * offsets[q, 1]
-            dx, dy = c * ca[q] - s * sa[q], s * ca[q] + c * sa[q]
-            best = math.inf
-            for j in range(n):
-                if j != i:
-                    best = min(best, _disc_alpha(ox, oy, dx, dy, poses[j, 0], poses[j, 1], radii[j]))
-            for w in range(starts.shape[0]):
-                best = min(best, _capsule_alpha(ox, oy, dx, dy, starts[w, 0], starts[w, 1], ends[w, 0], ends[w, 1],
-                                                wall_radius))
-            out[i, q] = best * range_m
+        _sweep_robot(i, poses, radii, offsets, ca, sa, range_m, starts, ends, wall_radius, out[i])
     return out
 
 
@@ -87,12 +101,14 @@ _compiled = False
 
 
 def _compile() -> None:
-    """Replace the three functions by their numba versions (each calls the others by their global names)."""
-    global _disc_alpha, _capsule_alpha, _sweep, _compiled
+    """Replace the functions by their numba versions (each calls the others by their global names)."""
+    global _disc_alpha, _capsule_alpha, _sweep_robot, _ray_ends, _sweep, _compiled
     from numba import njit
 
     _disc_alpha = njit(cache=True)(_disc_alpha)
     _capsule_alpha = njit(cache=True)(_capsule_alpha)
+    _sweep_robot = njit(cache=True)(_sweep_robot)
+    _ray_ends = njit(cache=True)(_ray_ends)
     _sweep = njit(cache=True)(_sweep)
     _compiled = True
 

@@ -278,19 +278,62 @@ class Sensing(RandomWalkPopulation):
 
 @pytest.mark.parametrize("noise", [True, False])
 def test_a_populations_compiled_sensing_gives_the_arrays_floats(monkeypatch, noise):
-    """``Population.observe`` through the compiled IR readings, floor and encoders against its numpy arrays:
-    every tick's readings the same bytes, on a crowded table with a wall (most rays hit, lines are crossed)."""
-    from testbed import encoders_compiled, floor_compiled, proximity_compiled
+    """``Population.observe`` in one compiled call (``population_sensing_compiled``), through each sensor's
+    compiled loop alone, and through numpy arrays: every tick's readings the same bytes, on a crowded table
+    with a wall (most rays hit, lines are crossed), for two populations that each hold every other robot (rows
+    that are not the world's), with the noise switched off and on again halfway."""
+    from testbed import encoders_compiled, floor_compiled, population_sensing_compiled, proximity_compiled
 
     runs = []
-    for compiled in (True, False):
+    for fused, compiled in ((True, True), (False, True), (False, False)):
+        monkeypatch.setattr(population_sensing_compiled, "enabled", fused)
         for module in (proximity_compiled, floor_compiled, encoders_compiled):
             monkeypatch.setattr(module, "enabled", compiled)
         world, robots = crowded_world(n=30, seed=3, noise=noise)
-        agent = Sensing()
-        world.add_population("epuck", robots, agent, {"beacon_period_s": math.inf})
+        agents = [Sensing(), Sensing()]
+        populations = [world.add_population(f"epuck{k}", robots[k::2], agent, {"beacon_period_s": math.inf})
+                       for k, agent in enumerate(agents)]
+        world.run(3.0)
+        world.sensor_noise = not noise
+        world.run(4.5)
+        world.sensor_noise = noise
         world.run(6.0)
-        runs.append(agent.read)
-    assert runs[0] == runs[1] and len(runs[0]) > 80
-    floors = np.frombuffer(b"".join(floor for _, floor, _ in runs[0]))
+        runs.append([agent.read for agent in agents])
+        assert all((p.sensing_kit is not None) == fused for p in populations)
+    assert runs[0] == runs[1] == runs[2] and min(len(read) for read in runs[0]) > 80
+    floors = np.frombuffer(b"".join(floor for read in runs[0] for _, floor, _ in read))
     assert (floors < EPUCK.floor_white * 0.8).any() and (floors > EPUCK.floor_white * 0.8).any()
+
+
+@pytest.mark.parametrize("drive", ["explicit", "joint"])
+def test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats(monkeypatch, drive):
+    """``BodyTable`` lends arrays of its own to pymunk's batch iterators: every read equals a read through
+    ``pymunk.batch`` (ids and floats), across a robot added and one removed mid-run (the arrays sized again),
+    and a run through the lent arrays ends where the same run through ``pymunk.batch`` does, bit for bit."""
+    import pymunk.batch as batch
+
+    from testbed import bodies as bodies_module
+
+    ends, reads = [], 0
+    for lend in (True, False):
+        monkeypatch.setattr(bodies_module, "enabled", lend)
+        world, robots = crowded_world(n=20, seed=6)
+        world = World(world.arena, 6, drive_model=drive)
+        robots = [world.add_robot(EPUCK, r.pose) for r in robots]
+        for i, r in enumerate(robots):
+            r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
+        for until in np.arange(0.1, 3.0, 0.1):
+            if abs(until - 1.0) < 1e-9:
+                robots.append(world.add_robot(EPUCK, (0.05, 0.45, 0.0)))
+                robots[-1].act(Action(wheels=(2.0, 2.0)))
+            if abs(until - 2.0) < 1e-9:
+                world.space.remove(robots[5].shape)
+            world.run(float(until))
+            state = world.bodies.read()
+            reference = batch.Buffer()
+            batch.get_space_bodies(world.space, bodies_module.FLAGS, reference)
+            assert world.bodies._ids == bytes(reference.int_buf())
+            assert state.tobytes() == bytes(reference.float_buf())
+            reads += lend and world.bodies._lent is not None and world.bodies._lent[0] == world.space.changes
+        ends.append([(r.body.position.x, r.body.position.y, r.body.angle) for r in robots])
+    assert ends[0] == ends[1] and reads == 29
