@@ -12,6 +12,13 @@ contract) and ``RandomWalkPopulation`` (every robot of a kind in one numpy
 call). Given the same observations and with ``tumble_rate_hz = 0`` they act
 identically (tested); with tumbles their random draws differ (one stream per
 robot against one per population).
+
+The population's decisions (avoid, tumble, turn, wheels) are one compiled
+loop over the robots (numba, ``_decide``): at ten robots the same steps as
+numpy arrays are some twenty calls of about 2 us each. The loop takes the
+same operations in the same order, so the wheels and turn times are the same
+floats (tested against ``RandomWalkPopulation(compiled=False)``, the arrays);
+the random draws stay numpy's, from the agent's stream as before.
 """
 
 from __future__ import annotations
@@ -62,7 +69,55 @@ def near(spec: PlatformSpec, readings: np.ndarray) -> np.ndarray:
     return readings > spec.proximity_near if spec.proximity_rises_near else readings < spec.proximity_near
 
 
+def _decide(proximity: np.ndarray, near_reading: float, rises_near: bool, left: np.ndarray, right: np.ndarray,
+            turn_left_s: np.ndarray, turn_s: float, tumble_draws: np.ndarray, tumble_p: float,
+            tumble_lengths: np.ndarray, cruise: float, dt: float, done_s: float, wheels: np.ndarray) -> None:
+    """``RandomWalkPopulation.step``'s arrays robot by robot: ``turn_left_s`` updated, ``wheels`` written;
+    ``tumble_draws`` empty when tumbles are off; ``done_s``: ``dt`` plus the tolerance a turn ends within."""
+    for i in range(proximity.shape[0]):
+        left_near = right_near = False
+        for q in left:
+            left_near |= proximity[i, q] > near_reading if rises_near else proximity[i, q] < near_reading
+        for q in right:
+            right_near |= proximity[i, q] > near_reading if rises_near else proximity[i, q] < near_reading
+        turn = turn_left_s[i]
+        if (left_near or right_near) and turn == 0:
+            turn = (-1.0 if left_near and not right_near else 1.0) * turn_s  # obstacle on the left: clockwise
+        if tumble_draws.shape[0] and tumble_draws[i] < tumble_p and turn == 0:
+            turn = tumble_lengths[i]
+        sign = np.sign(turn)
+        if sign == 0:
+            wheels[i, 0] = wheels[i, 1] = cruise
+        else:
+            wheels[i, 0], wheels[i, 1] = sign * -cruise, sign * cruise
+        turn_left_s[i] = 0.0 if np.abs(turn) <= done_s else turn - sign * dt
+
+
+_compiled = False
+_NO_DRAWS = np.zeros(0)
+
+
+def _compile() -> None:
+    global _decide, _compiled
+    from numba import njit
+
+    _decide = njit(cache=True)(_decide)
+    _compiled = True
+
+
+def warm() -> None:
+    """Compile the decisions' loop, or load it from the cache, now rather than at the first tick."""
+    if not _compiled:
+        _compile()
+    _decide(np.zeros((1, 2)), 1.0, True, np.zeros(1, np.intp), np.ones(1, np.intp), np.zeros(1), 0.5,
+            np.zeros(1), 0.1, np.zeros(1), 1.0, 0.1, 0.1 + 1e-12, np.empty((1, 2)))
+
+
 class RandomWalkPopulation:
+    def __init__(self, compiled: bool = True) -> None:
+        """``compiled``: decide in one compiled loop (``_decide``), else in numpy arrays (the reference)."""
+        self.compiled = compiled
+
     def reset(self, info: PopulationInfo) -> None:
         self.info, self.p, self.rng = info, RandomWalkParams.of(info.params), info.rng
         spec, n = info.platform, len(info.robot_ids)
@@ -77,6 +132,35 @@ class RandomWalkPopulation:
         self.heard_total = np.zeros(n, int)
 
     def step(self, obs: PopulationObservation) -> PopulationAction:
+        wheels = self._decided(obs) if self.compiled else self._decided_in_arrays(obs)
+        if obs.rx is not None:
+            self.heard_total += obs.rx.counts()
+        tx: tuple = ()
+        if self.beacon_every:
+            # robot i beacons at ticks = i (mod the beacon period): spread out, not all at once
+            due = np.flatnonzero((obs.tick - self.ids) % self.beacon_every == 0)
+            self.seq[due] = (self.seq[due] + 1) & 0xFFFF
+            steps = obs.wheel_steps
+            tx = tuple((int(row), TxFrame(BEACON.pack(int(self.ids[row]), int(self.seq[row]), int(steps[row, 0]),
+                                                      int(steps[row, 1])))) for row in due)
+        return PopulationAction(wheels=wheels, tx=tx)
+
+    def _decided(self, obs: PopulationObservation) -> np.ndarray:
+        if not _compiled:
+            _compile()
+        spec, dt, n = self.info.platform, self.info.control_period_s, len(self.ids)
+        draws, lengths, p = _NO_DRAWS, _NO_DRAWS, 0.0
+        if self.p.tumble_rate_hz > 0:  # drawn as the arrays draw them
+            p = self.p.tumble_rate_hz * dt
+            draws = self.rng.random(n)
+            lengths = self.rng.uniform(-self.p.tumble_max_s, self.p.tumble_max_s, n)
+        wheels = np.empty((n, 2))
+        _decide(np.ascontiguousarray(obs.proximity, float), float(spec.proximity_near),
+                bool(spec.proximity_rises_near), self.left, self.right, self.turn_left_s, float(self.p.turn_s),
+                draws, p, lengths, float(self.cruise), dt, dt + 1e-12, wheels)
+        return wheels
+
+    def _decided_in_arrays(self, obs: PopulationObservation) -> np.ndarray:
         spec, dt, n = self.info.platform, self.info.control_period_s, len(self.ids)
         close = near(spec, obs.proximity)
         left_near, right_near = close[:, self.left].any(axis=1), close[:, self.right].any(axis=1)
@@ -91,17 +175,7 @@ class RandomWalkPopulation:
         wheels = np.where(sign[:, None] == 0, self.cruise, sign[:, None] * self.spin)
         self.turn_left_s = np.where(np.abs(self.turn_left_s) <= dt + 1e-12, 0.0,
                                     self.turn_left_s - sign * dt)
-        if obs.rx is not None:
-            self.heard_total += obs.rx.counts()
-        tx: tuple = ()
-        if self.beacon_every:
-            # robot i beacons at ticks = i (mod the beacon period): spread out, not all at once
-            due = np.flatnonzero((obs.tick - self.ids) % self.beacon_every == 0)
-            self.seq[due] = (self.seq[due] + 1) & 0xFFFF
-            steps = obs.wheel_steps
-            tx = tuple((int(row), TxFrame(BEACON.pack(int(self.ids[row]), int(self.seq[row]), int(steps[row, 0]),
-                                                      int(steps[row, 1])))) for row in due)
-        return PopulationAction(wheels=wheels, tx=tx)
+        return wheels
 
 
 class RandomWalkAgent:

@@ -29,8 +29,9 @@ Before/after ratios of each optimization, measured in this run:
   against its numpy version: one physics step;
 - up to 128 robots, within one run, switched on and off in turn: reads and
   pushes through arrays lent to pymunk's batch iterators
-  (``testbed.bodies.enabled``) and a tick's sensing in one compiled call
-  (``testbed.population_sensing_compiled``);
+  (``testbed.bodies.enabled``), a tick's sensing in one compiled call
+  (``testbed.population_sensing_compiled``) and the random walk's decisions
+  in one compiled loop (``RandomWalkPopulation.compiled``);
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
   with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``), and
   the IR readings, floor readings and encoder counts compiled
@@ -77,6 +78,7 @@ import time
 
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
+from agents import random_walk  # noqa: E402
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
 from radio import air_compiled, links_compiled, medium, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
@@ -154,6 +156,9 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
             kernel.warm()
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
         raycast_compiled.warm()
+        if all(kernel.enabled for kernel in sensing):
+            population_sensing_compiled.warm()
+    random_walk.warm()
     if drive_compiled.use_for(n):
         drive_compiled.warm()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
@@ -213,14 +218,15 @@ def alternating(world: World, t_s: float, switches: tuple[tuple[str, object], ..
     return out
 
 
-def warmed(n: int, radio: bool, field: bool, t_s: float) -> World:
-    """A population world run for ``t_s`` (the field's first 1.2 s draw its links), every kernel loaded."""
+def warmed(n: int, radio: bool, field: bool, t_s: float) -> tuple[World, object]:
+    """A population world run for ``t_s`` (the field's first 1.2 s draw its links), every kernel loaded, and
+    its population."""
     from runs.kernels import warm_all
 
     warm_all()
-    world, _, _ = build(n, "population", radio, field=field)
+    world, population, _ = build(n, "population", radio, field=field)
     world.run(t_s)
-    return world
+    return world, population
 
 
 def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float]:
@@ -324,11 +330,14 @@ def main() -> None:
             print(f"  N={n:>5} whole run, radio off: compiled readings, floor and encoders rtf {per[0]['rtf']:.2f}, "
                   f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
             slot_s = min(2.0, max(0.1, 20.0 / n))
-            switches = (("enabled", bodies), ("enabled", population_sensing_compiled))
-            for (_, module), (_, on, off) in zip(switches, alternating(warmed(n, False, False, 1.0), 1.0, switches,
-                                                                        20, slot_s), strict=True):
-                print(f"  N={n:>5} one run, radio off, {module.__name__}.enabled on and off in turn (20 slots of "
-                      f"{slot_s:g} s each): {on:.3f} s on, {off:.3f} s off, ratio {off / on:.2f}")
+            world, population = warmed(n, False, False, 1.0)
+            switches = (("enabled", bodies), ("enabled", population_sensing_compiled),
+                        ("compiled", population.agent))
+            for (name, owner), (_, on, off) in zip(switches, alternating(world, 1.0, switches, 20, slot_s),
+                                                   strict=True):
+                print(f"  N={n:>5} one run, radio off, {getattr(owner, '__name__', type(owner).__name__)}.{name} on "
+                      f"and off in turn (20 slots of {slot_s:g} s each): {on:.3f} s on, {off:.3f} s off, "
+                      f"ratio {off / on:.2f}")
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
     on = subprocess_one(n_radio, "population", True, d_radio)
@@ -363,7 +372,7 @@ def main() -> None:
         print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {steady['rtf'] / off['rtf']:.2f}")
     slots = 12
-    for name, on, off in alternating(warmed(args.field, True, True, 1.2), 1.2, (("one_call", air_compiled),), slots):
+    for name, on, off in alternating(warmed(args.field, True, True, 1.2)[0], 1.2, (("one_call", air_compiled),), slots):
         print(f"  field, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s on, "
               f"{off:.2f} s off, ratio {off / on:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)

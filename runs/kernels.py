@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 
+from agents import random_walk
 from radio import air_compiled, links_compiled, range_query_compiled
 from testbed import (
     drive_compiled,
@@ -23,7 +24,7 @@ from testbed import (
 
 KERNELS = (segment_query_compiled, proximity_compiled, floor_compiled, sensing_compiled, encoders_compiled,
            raycast_compiled, population_sensing_compiled, drive_compiled, range_query_compiled, air_compiled,
-           links_compiled)
+           links_compiled, random_walk)
 
 
 def warm_all() -> float:

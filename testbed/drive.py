@@ -60,6 +60,7 @@ class DriveArrays(NamedTuple):
     traction_rad_s2: np.ndarray
     mass_kg: np.ndarray
     moment_kg_m2: np.ndarray
+    max_wheel_speed_rad_s: np.ndarray
 
 
 class DriveTable:
@@ -133,7 +134,7 @@ class DriveTable:
 
     def arrays(self) -> DriveArrays:
         """The views, kept until a robot is added: the compiled steps (``drive_compiled``) and each tick's
-        command ask for them, and nine properties cost as much as a step."""
+        command ask for them, and ten properties cost as much as a step."""
         if self._views is None:
             self._views = DriveArrays(*(self._view(name) for name in DriveArrays._fields))
         return self._views

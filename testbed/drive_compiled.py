@@ -146,6 +146,15 @@ def _hypots(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
+def _command(wheels: np.ndarray, rows: np.ndarray, enabled: np.ndarray, max_speed: np.ndarray,
+             out: np.ndarray) -> None:
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        limit = max_speed[i]
+        for j in range(2):
+            out[i, j] = np.minimum(np.maximum(wheels[r, j] if enabled[i] else 0.0, -limit), limit)
+
+
 def use_for(robots: int) -> bool:
     """Whether a world of this many robots steps compiled: any number, while the sweep's switch is on."""
     return raycast_compiled.enabled
@@ -153,7 +162,7 @@ def use_for(robots: int) -> bool:
 
 def _compile() -> None:
     global _commanded, _step, _joint, _split, _product, _fast_sum, _norm, _python_hypot, _odometer, _hypots
-    global _compiled
+    global _command, _compiled
     from numba import njit
 
     _commanded = njit(cache=True)(_commanded)  # first: the steps call it by its global name
@@ -162,6 +171,7 @@ def _compile() -> None:
     _split, _product, _fast_sum, _norm = (njit(cache=True)(f) for f in (_split, _product, _fast_sum, _norm))
     _python_hypot = njit(cache=True)(_python_hypot)
     _odometer, _hypots = njit(cache=True)(_odometer), njit(cache=True)(_hypots)
+    _command = njit(cache=True)(_command)
     _compiled = True
 
 
@@ -176,6 +186,7 @@ def warm() -> None:
            np.full((1, 3), np.nan), np.zeros(1, np.int64), np.zeros((1, 2)), 0.01)
     if hypot_is_pythons():
         _odometer(np.zeros((1, 8)), np.zeros(1, np.int64), 1, np.zeros(1), 0.01)
+    _command(np.zeros((1, 2)), np.zeros(1, np.int64), np.ones(1, bool), one, np.zeros((1, 2)))
 
 
 def explicit_step(state: np.ndarray, rows: np.ndarray, cols: tuple[int, int, int], drives, dt_s: float,
@@ -200,6 +211,15 @@ def joint_step(state: np.ndarray, rows: np.ndarray, angle_col: int, drives, writ
     a = drives.arrays()
     return _joint(state, rows, angle_col, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, written, changed,
                   a.wheel_angle_rad, dt_s)
+
+
+def command(wheels_rad_s: np.ndarray, rows: np.ndarray, drives) -> None:
+    """A population's wheel commands (robots, 2) into the drives at ``rows``: 0 where a drive is disabled (a
+    dead robot), each clipped to its drive's limit, in ``Population._control``'s array operations."""
+    if not _compiled:
+        _compile()
+    a = drives.arrays()
+    _command(wheels_rad_s, rows, a.enabled, a.max_wheel_speed_rad_s, a.wheels_rad_s)
 
 
 def add_distances(state: np.ndarray, rows: np.ndarray, velocity_col: int, odometer: np.ndarray, dt_s: float) -> None:

@@ -26,6 +26,7 @@ import simpy
 
 from agents.api import PopulationAgent, PopulationInfo, PopulationObservation, RxBatch
 from testbed import (
+    drive_compiled,
     encoders_compiled,
     floor_compiled,
     population_sensing_compiled,
@@ -176,6 +177,20 @@ class Population:
                        tuple(p[1] for p in pending))
 
     # --- the tick -----------------------------------------------------------------------
+    def _command(self, wheels_rad_s: Any) -> None:
+        """The agent's wheel speeds into the drives: 0 for a dead robot, clipped to each drive's limit; in one
+        compiled loop for a float array of the population's shape (``drive_compiled.command``, the same
+        operations)."""
+        drives = self.world.drives
+        if (drive_compiled.use_for(len(self.ids)) and isinstance(wheels_rad_s, np.ndarray)
+                and wheels_rad_s.dtype == np.float64 and wheels_rad_s.shape == (len(self.ids), 2)):
+            drive_compiled.command(wheels_rad_s, self.drive_rows, drives)
+            return
+        alive = drives.enabled[self.drive_rows]  # a dead robot's drive is disabled for good
+        wheels = np.where(alive[:, None], wheels_rad_s, 0.0)
+        limit = drives.max_wheel_speed_rad_s[self.drive_rows, None]
+        drives.wheels_rad_s[self.drive_rows] = np.minimum(np.maximum(wheels, -limit), limit)
+
     def _control(self, phase_s: float) -> Iterator[simpy.Event]:
         env, world = self.world.env, self.world
         yield env.timeout(phase_s)
@@ -186,11 +201,8 @@ class Population:
             obs = self.observe(env.now, tick)
             sensed = clock()
             action = self.agent.step(obs)
-            drives = world.drives
-            alive = drives.enabled[self.drive_rows]  # a dead robot's drive is disabled for good
-            wheels = np.where(alive[:, None], action.wheels, 0.0)
-            limit = drives.max_wheel_speed_rad_s[self.drive_rows, None]
-            drives.wheels_rad_s[self.drive_rows] = np.minimum(np.maximum(wheels, -limit), limit)
+            self._command(action.wheels)
+            alive = world.drives.enabled[self.drive_rows] if action.tx else None  # a dead robot's is disabled
             for row, frame in action.tx:
                 if not alive[row]:
                     continue

@@ -337,3 +337,55 @@ def test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats(monkeypa
             reads += lend and world.bodies._lent is not None and world.bodies._lent[0] == world.space.changes
         ends.append([(r.body.position.x, r.body.position.y, r.body.angle) for r in robots])
     assert ends[0] == ends[1] and reads == 29
+
+
+@pytest.mark.parametrize("platform_name", ["epuck", "gritsbot"])
+def test_the_random_walks_compiled_decisions_are_its_arrays(platform_name):
+    """``RandomWalkPopulation``'s one compiled loop against its numpy arrays (``compiled=False``), from the same
+    stream and observations: the same wheels, turn times and beacons as bytes at every tick, with readings
+    that cross the near threshold on either side, tumbles on, for readings that rise near (e-puck) and
+    distances that fall near (GRITSbot)."""
+    from agents.api import PopulationInfo, PopulationObservation
+    from testbed.platforms import PLATFORMS
+
+    spec = PLATFORMS[platform_name].spec
+    n, k = 40, len(spec.proximity_angles_rad)
+    params = {"tumble_rate_hz": 1.5, "beacon_period_s": 0.5}
+    agents = [RandomWalkPopulation(compiled=c) for c in (True, False)]
+    for agent in agents:
+        agent.reset(PopulationInfo(tuple(range(n)), spec, spec.control_period_s, params, np.random.default_rng(8)))
+    rng = np.random.default_rng(9)
+    turned, steps = 0, np.zeros((n, 2), np.int64)
+    for tick in range(300):
+        near = rng.random((n, k)) < 0.04  # a few sensors near, now and then
+        above, below = rng.uniform(1.01, 2.0, (n, k)), rng.uniform(0.5, 0.99, (n, k))
+        if not spec.proximity_rises_near:  # distances: near is below the threshold
+            above, below = below, above
+        proximity = spec.proximity_near * np.where(near, above, below)
+        obs = PopulationObservation(tick * spec.control_period_s, tick, proximity, np.zeros((n, 0)), steps)
+        a, b = (agent.step(obs) for agent in agents)
+        assert a.wheels.tobytes() == np.asarray(b.wheels, float).tobytes()
+        assert agents[0].turn_left_s.tobytes() == agents[1].turn_left_s.tobytes()
+        assert [(r, f.payload) for r, f in a.tx] == [(r, f.payload) for r, f in b.tx]
+        turned += int((agents[0].turn_left_s != 0).sum())
+    assert turned > 1000 and (agents[0].turn_left_s > 0).any() and (agents[0].turn_left_s < 0).any()
+
+
+def test_a_populations_compiled_wheel_commands_are_its_arrays(monkeypatch):
+    """``Population._command`` through ``drive_compiled.command`` against its numpy arrays: beyond the limit
+    either way, within it, and a dead robot's (0), as bytes; a list of wheels takes the arrays."""
+    commands = []
+    for compiled in (True, False):
+        monkeypatch.setattr(raycast_compiled, "enabled", compiled)  # drive_compiled.use_for's switch
+        world, robots = crowded_world(n=8, seed=2)
+        population = world.add_population("epuck", robots[1:], RandomWalkPopulation(), {})
+        robots[3].stop()
+        limit = EPUCK.spec.max_wheel_speed_rad_s
+        wheels = np.array([[-2 * limit, 2 * limit], [0.5, -0.25], [limit, -limit], [3.0, 4.0],
+                           [-limit * 1.0000001, 0.0], [1e9, -1e9], [0.1, 0.2]])
+        population._command(wheels)
+        commands.append(world.drives.wheels_rad_s.tobytes())
+        population._command(wheels.tolist())
+        assert world.drives.wheels_rad_s.tobytes() == commands[-1]
+    assert commands[0] == commands[1]
+    assert (np.frombuffer(commands[0]).reshape(-1, 2)[3] == 0).all()
