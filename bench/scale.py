@@ -29,7 +29,9 @@ Before/after ratios of each optimization, measured in this run:
   against its numpy version: one physics step;
 - up to 128 robots, within one run, switched on and off in turn: reads and
   pushes through arrays lent to pymunk's batch iterators
-  (``testbed.bodies.enabled``), a tick's sensing in one compiled call
+  (``testbed.bodies.enabled``; off, it takes the next one off too), the
+  explicit drive's read, step and push in one compiled call
+  (``testbed.chipmunk_compiled``), a tick's sensing in one compiled call
   (``testbed.population_sensing_compiled``) and the random walk's decisions
   in one compiled loop (``RandomWalkPopulation.compiled``);
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
@@ -86,6 +88,7 @@ from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
 from testbed import (  # noqa: E402
     bodies,
+    chipmunk_compiled,
     drive_compiled,
     encoders_compiled,
     floor_compiled,
@@ -331,7 +334,7 @@ def main() -> None:
                   f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
             slot_s = min(2.0, max(0.1, 20.0 / n))
             world, population = warmed(n, False, False, 1.0)
-            switches = (("enabled", bodies), ("enabled", population_sensing_compiled),
+            switches = (("enabled", bodies), ("enabled", chipmunk_compiled), ("enabled", population_sensing_compiled),
                         ("compiled", population.agent))
             for (name, owner), (_, on, off) in zip(switches, alternating(world, 1.0, switches, 20, slot_s),
                                                    strict=True):

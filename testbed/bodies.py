@@ -55,6 +55,10 @@ class _Lent:
         self.data = ffi.new("pmBatchedData *")
         self.data.fields = fields.value
         self.data.floatArray, self.data.intArray = self.float_array, self.int_array
+        self.address = int(ffi.cast("uintptr_t", self.data))
+        """The data struct's address, and the structs' count fields as int32 views (``chipmunk_compiled``)."""
+        self.float_count = np.frombuffer(ffi.buffer(self.float_array), np.int32)[:1]
+        self.int_count = np.frombuffer(ffi.buffer(self.int_array), np.int32)[:1]
 
     def each_body(self, space: pymunk.Space, function: ffi.CData) -> None:
         """Every body through ``function`` (get: append to the arrays; set: take from them), from the start."""
@@ -89,6 +93,12 @@ class BodyTable:
         self._lent: tuple[int, _Lent] | None = None
         """The space's change count and the arrays lent for reads, sized by the read after it last changed."""
         self._lent_push: _Lent | None = None
+        self.id_array = np.zeros(0, np.uintp)
+        """The ids of the last read, in its order."""
+        self.explicit_cols = np.array([self.col[F.ANGLE], self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY],
+                                       *self.push_col], np.int64)
+        """The state's angle, velocity and angular velocity columns, then the push's force and torque."""
+        self.space_address = int(ffi.cast("uintptr_t", space._space))
 
     def add(self, body: pymunk.Body, control: pymunk.Body | None) -> None:
         """``control``: the robot's kinematic control body (joint drive), or None (explicit drive)."""
@@ -124,8 +134,26 @@ class BodyTable:
             self._pose_index = (self.rows[:, None], np.array([self.col[F.POSITION], self.col[F.POSITION] + 1,
                                                               self.col[F.ANGLE]]))
             self._ids = ids
+            self.id_array = np.frombuffer(ids, np.uintp).copy()
         self.state = state
         return self.state
+
+    def lent(self) -> _Lent | None:
+        """The arrays lent for reads, if they fit the space as it is and its ids are known; else None."""
+        if enabled and self._lent is not None and self._lent[0] == getattr(self.space, "changes", None) and \
+                len(self.id_array) == len(self.state):
+            return self._lent[1]
+        return None
+
+    def adopt(self, state: np.ndarray, step: int) -> None:
+        """A read made elsewhere (``chipmunk_compiled``), of the bodies in the last read's order: the state after
+        physics step ``step``."""
+        self.state = state
+        self._read_at = step
+
+    def lent_push(self) -> _Lent:
+        """The push array's lent struct (``push_buffer`` makes it)."""
+        return self._lent_push
 
     def current(self, step: int) -> np.ndarray:
         """The state after physics step ``step``: read once per step, shared by the drive, the odometer

@@ -60,19 +60,45 @@ def _capsule_alpha(ox: float, oy: float, dx: float, dy: float, ax: float, ay: fl
 def _sweep_robot(i: int, poses: np.ndarray, radii: np.ndarray, offsets: np.ndarray, ca: np.ndarray,
                  sa: np.ndarray, range_m: float, starts: np.ndarray, ends: np.ndarray, wall_radius: float,
                  out: np.ndarray) -> None:
-    """Robot ``i``'s rays into ``out`` (one per sensor); ``ca``, ``sa``: each ray's end in the robot's frame."""
+    """Robot ``i``'s rays into ``out`` (one per sensor); ``ca``, ``sa``: each ray's end in the robot's frame.
+
+    A disc or wall farther from the robot's centre than a ray can reach (the farthest sensor's offset plus the
+    range, and a micrometre for rounding) is not tested: its test would give no hit (inf), which the minimum
+    ignores; on a table most walls and robots are that far."""
     n = poses.shape[0]
     x, y, h = poses[i, 0], poses[i, 1], poses[i, 2]
     c, s = math.cos(h), math.sin(h)
+    reach = 0.0
+    for q in range(offsets.shape[0]):
+        reach = max(reach, math.sqrt(offsets[q, 0] ** 2 + offsets[q, 1] ** 2))
+    reach += range_m + 1e-6
+    near = np.empty(n, np.int64)
+    count = 0
+    for j in range(n):
+        gap = reach + radii[j]
+        if j != i and (poses[j, 0] - x) ** 2 + (poses[j, 1] - y) ** 2 <= gap * gap:
+            near[count] = j
+            count += 1
+    walls = np.empty(starts.shape[0], np.int64)
+    wall_count = 0
+    for w in range(starts.shape[0]):
+        sx, sy = ends[w, 0] - starts[w, 0], ends[w, 1] - starts[w, 1]
+        t = ((x - starts[w, 0]) * sx + (y - starts[w, 1]) * sy) / (sx * sx + sy * sy)
+        t = min(max(t, 0.0), 1.0)
+        gap = reach + wall_radius
+        if (x - starts[w, 0] - t * sx) ** 2 + (y - starts[w, 1] - t * sy) ** 2 <= gap * gap:
+            walls[wall_count] = w
+            wall_count += 1
     for q in range(ca.shape[0]):
         ox = x + c * offsets[q, 0] - s * offsets[q, 1]
         oy = y + s * offsets[q, 0] + c * offsets[q, 1]
         dx, dy = c * ca[q] - s * sa[q], s * ca[q] + c * sa[q]
         best = math.inf
-        for j in range(n):
-            if j != i:
-                best = min(best, _disc_alpha(ox, oy, dx, dy, poses[j, 0], poses[j, 1], radii[j]))
-        for w in range(starts.shape[0]):
+        for k in range(count):
+            j = near[k]
+            best = min(best, _disc_alpha(ox, oy, dx, dy, poses[j, 0], poses[j, 1], radii[j]))
+        for k in range(wall_count):
+            w = walls[k]
             best = min(best, _capsule_alpha(ox, oy, dx, dy, starts[w, 0], starts[w, 1], ends[w, 0], ends[w, 1],
                                             wall_radius))
         out[q] = best * range_m

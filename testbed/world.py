@@ -20,7 +20,7 @@ import pymunk
 import simpy
 
 from agents.api import Action, Agent, AgentInfo, RxFrame
-from testbed import drive_compiled
+from testbed import chipmunk_compiled, drive_compiled
 from testbed.arena import MOVABLE, ROBOT, WALL, Arena
 from testbed.bodies import BodyTable
 from testbed.drive import DriveModel, DriveTable
@@ -333,8 +333,14 @@ class World:
         contacts, so the velocity read here is the one this step moves with: the odometer needs
         no second read."""
         bodies = self.bodies
+        compiled = drive_compiled.use_for(len(self.robots))  # the same arithmetic in one compiled loop
+        if compiled and chipmunk_compiled.enabled and chipmunk_compiled.step(
+                bodies, self.drives.arrays(), dt, self.odometer_m, self.physics_steps):  # read to push in one call
+            self._step_space(dt)
+            self.physics_steps += 1
+            return
         state = bodies.current(self.physics_steps)  # a population's sensors may have read it at this step
-        if drive_compiled.use_for(len(self.robots)):  # the same arithmetic in one compiled loop
+        if compiled:
             push = bodies.push_buffer()
             drive_compiled.explicit_step(state, bodies.rows, bodies.motion_cols, self.drives, dt, push,
                                          bodies.push_col, self.odometer_m)

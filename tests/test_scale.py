@@ -389,3 +389,39 @@ def test_a_populations_compiled_wheel_commands_are_its_arrays(monkeypatch):
         assert world.drives.wheels_rad_s.tobytes() == commands[-1]
     assert commands[0] == commands[1]
     assert (np.frombuffer(commands[0]).reshape(-1, 2)[3] == 0).all()
+
+
+def test_the_explicit_drives_read_drive_and_push_in_one_call_give_the_three_calls_floats(monkeypatch):
+    """``chipmunk_compiled.step`` (the read, the drive's step and the force push in one compiled call) against
+    the table's three calls: the same poses and odometer as bytes after a run with contacts, a robot added
+    mid-run (the one call resumes once the arrays are sized again), and the ids it compares made stale (it
+    then does nothing and the three calls run)."""
+    from testbed import chipmunk_compiled
+
+    ends, step = [], chipmunk_compiled.step
+    for fused in (True, False):
+        monkeypatch.setattr(chipmunk_compiled, "enabled", fused)
+        calls: list[bool] = []
+
+        def counted(*args, calls=calls):
+            calls.append(step(*args))
+            return calls[-1]
+
+        monkeypatch.setattr(chipmunk_compiled, "step", counted)
+        world, robots = crowded_world(n=20, seed=7)
+        world = World(world.arena, 7, drive_model="explicit")
+        robots = [world.add_robot(EPUCK, r.pose) for r in robots]
+        for i, r in enumerate(robots):
+            r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
+        world.run(1.0)
+        robots.append(world.add_robot(EPUCK, (0.05, 0.45, 0.0)))
+        robots[-1].act(Action(wheels=(2.0, 2.0)))
+        world.run(2.0)
+        taken = sum(calls)
+        world.bodies.id_array = world.bodies.id_array[::-1].copy()  # as if pymunk had reordered its bodies
+        world.run(3.0)
+        ends.append((world.poses().tobytes(), world.odometer_m.tobytes()))
+        if fused:
+            assert 195 <= taken < 200 and sum(calls) == taken and len(calls) == world.physics_steps
+    assert ends[0] == ends[1]
+    assert sum(r.counters.robot_collisions for r in robots) > 0

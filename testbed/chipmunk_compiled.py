@@ -1,0 +1,158 @@
+"""The explicit drive's physics step up to pymunk's own step in one compiled call: read, drive, force push.
+
+``World._drive_explicit`` reads every body through pymunk's batch iterator
+(``BodyTable.read``), runs the drive's compiled step on what it read
+(``drive_compiled.explicit_step``) and pushes the forces through the set
+iterator (``BodyTable.push``): three calls into compiled code with Python
+between them. At ten robots that Python, run between other work, cost more
+than the three calls' work. Here one numba call does the three: it calls
+Chipmunk's ``cpSpaceEachBody`` with pymunk's get iterator on the arrays the
+table lends (``bodies._Lent``), compares the ids it read with the table's,
+runs ``drive_compiled._step`` and calls ``cpSpaceEachBody`` with the set
+iterator. The same C functions on the same arrays, the same arithmetic: the
+same floats (tested). Where the ids differ (a body added or removed) it stops
+before the drive and the table's own path runs.
+
+Chipmunk's ``cpSpaceEachBody`` and pymunk's iterators are C functions of
+pymunk's own extension; the kernel takes their addresses as integers and
+calls them through ``_call``, a numba intrinsic of a few lines (an address
+cast to a function pointer, then a call), so that it can be cached like the
+other kernels (a kernel that holds a ctypes function cannot: it would be
+compiled again in every process, 0.9 s here).
+
+numba's cache is keyed on each kernel's own file: after editing
+``drive_compiled._step``, touch this file so the cached copy is compiled
+again (``test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats``
+fails on a stale copy that computes other floats).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pymunk._chipmunk import ffi, lib
+
+from testbed import drive_compiled
+
+enabled = True
+"""Whether ``World._drive_explicit`` takes the one call where it applies; benchmarks turn it off."""
+
+EACH_BODY, GET, SET = (int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in
+                       ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched"))
+"""The addresses of Chipmunk's body iteration and of pymunk's batch get and set iterators."""
+
+_compiled = False
+
+
+def _call_intrinsic() -> Any:
+    """``_call(function, a, b, c)``: call the C function at address ``function`` (``void f(void *, void *,
+    void *)``) with three addresses; made at the first compile, so that importing this module loads no numba."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def call(typingctx: Any, function: Any, a: Any, b: Any, c: Any) -> tuple[Any, Any]:
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            word = context.get_value_type(types.uintp)
+            pointer = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [word] * 3).as_pointer())
+            builder.call(pointer, args[1:])
+            return context.get_dummy_value()
+
+        return types.void(types.uintp, types.uintp, types.uintp, types.uintp), codegen
+
+    return call
+
+
+_call: Any = None
+
+
+def _explicit(each_body: int, get: int, set_: int, space: int, get_data: int, get_floats: np.ndarray,
+              get_ints: np.ndarray, set_data: int, set_floats: np.ndarray, floats: np.ndarray, ints: np.ndarray,
+              ids: np.ndarray, state: np.ndarray, rows: np.ndarray, cols: np.ndarray, wheels: np.ndarray,
+              enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, traction_m_s2: np.ndarray,
+              traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray, dt: float, push: np.ndarray,
+              wheel_angle: np.ndarray, odometer: np.ndarray) -> bool:
+    """Read every body into ``state`` (their ids into ``ints``); if the ids are ``ids``, the drive's step into
+    ``push`` (zeros) and its force push, and True. ``get_floats``, ``get_ints``, ``set_floats``: the count
+    field of the lent arrays' structs (0: from the start), as int32 views."""
+    get_floats[0] = 0
+    get_ints[0] = 0
+    _call(each_body, space, get, get_data)
+    count, stride = get_ints[0], state.shape[1]
+    if count != ids.shape[0] or count != state.shape[0]:
+        return False
+    for i in range(count):
+        if ints[i] != ids[i]:
+            return False
+    for r in range(count):
+        for c in range(stride):
+            state[r, c] = floats[r * stride + c]
+    drive_compiled._step(state, rows, cols[0], cols[1], cols[2], wheels, enabled, wheel_radius, axle,
+                         traction_m_s2, traction_rad_s2, mass, moment, dt, push, cols[3], cols[4], wheel_angle,
+                         odometer)
+    set_floats[0] = 0
+    _call(each_body, space, set_, set_data)
+    return True
+
+
+def _compile() -> None:
+    global _call, _explicit, _compiled
+    from numba import njit
+
+    _call = _call_intrinsic()
+    if not drive_compiled._compiled:
+        drive_compiled._compile()
+    _explicit = njit(cache=True)(_explicit)
+    _compiled = True
+
+
+def _warm_call() -> None:
+    """The read, drive and push of a space with one body."""
+    import pymunk
+
+    from testbed.bodies import BodyTable
+    from testbed.drive import DriveArrays
+    from testbed.segment_query_compiled import CountingSpace
+
+    space = CountingSpace()
+    body = pymunk.Body(1.0, 1.0)
+    space.add(body, pymunk.Circle(body, 0.1))
+    table = BodyTable(space)
+    table.add(body, None)
+    table.read()
+    one = np.ones(1)
+    arrays = DriveArrays(np.zeros((1, 2)), np.ones(1, bool), one, one, np.zeros((1, 2)), one, one, one, one, one)
+    step(table, arrays, 0.01, np.zeros(1), 0)
+
+
+def warm() -> None:
+    """Compile the kernel, or load it from the cache, now rather than at the first physics step."""
+    if not _compiled:
+        _compile()
+    _warm_call()
+
+
+def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int) -> bool:
+    """The explicit drive's step up to pymunk's own, in one call (``World._drive_explicit``'s read, drive step
+    and push); ``arrays``: the drives' (``DriveTable.arrays``). False where it does not apply (no lent arrays,
+    or the bodies changed): nothing was done, and the table's own path runs. ``step_index``: the physics steps
+    made so far (the read is the state after them)."""
+    lent = bodies.lent()
+    if lent is None:
+        return False
+    if not _compiled:
+        _compile()
+    push = bodies.push_buffer()
+    pushed = bodies.lent_push()
+    state = np.empty(bodies.state.shape)
+    a = arrays
+    if not _explicit(EACH_BODY, GET, SET, bodies.space_address, lent.address, lent.float_count, lent.int_count,
+                     pushed.address, pushed.float_count, lent.floats, lent.ints, bodies.id_array, state, bodies.rows,
+                     bodies.explicit_cols, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, a.traction_m_s2,
+                     a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, a.wheel_angle_rad, odometer):
+        bodies.moved()  # it read bodies in another order: the table's own read looks their rows up again
+        return False
+    bodies.adopt(state, step_index)
+    return True
