@@ -27,6 +27,8 @@ import pymunk
 import pymunk.batch as batch
 from pymunk._chipmunk import ffi, lib
 
+from testbed import chipmunk_compiled
+
 F = batch.BodyFields
 FLAGS = F.BODY_ID | F.ANGLE | F.POSITION | F.VELOCITY | F.ANGULAR_VELOCITY
 WRITE = F.VELOCITY | F.ANGULAR_VELOCITY
@@ -95,9 +97,12 @@ class BodyTable:
         self._lent_push: _Lent | None = None
         self.id_array = np.zeros(0, np.uintp)
         """The ids of the last read, in its order."""
-        self.explicit_cols = np.array([self.col[F.ANGLE], self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY],
-                                       *self.push_col], np.int64)
-        """The state's angle, velocity and angular velocity columns, then the push's force and torque."""
+        self.kernel_cols = np.array([self.col[F.ANGLE], self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY],
+                                     *self.push_col, self.col[F.POSITION]], np.int64)
+        """The state's angle, velocity and angular velocity columns, the push's force and torque, the state's
+        position (``chipmunk_compiled``)."""
+        self._gathered: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        """(the state they come from, every robot's centre, its heading)."""
         self.space_address = int(ffi.cast("uintptr_t", space._space))
 
     def add(self, body: pymunk.Body, control: pymunk.Body | None) -> None:
@@ -110,6 +115,8 @@ class BodyTable:
 
     def read(self) -> np.ndarray:
         """(bodies in the space, stride) floats; robot i's row is ``rows[i]``."""
+        if chipmunk_compiled.read(self):  # in one compiled call, where the lent arrays fit and the ids are known
+            return self.state
         changes = getattr(self.space, "changes", None)
         lent = self._lent
         if enabled and lent is not None and lent[0] == changes:
@@ -145,11 +152,19 @@ class BodyTable:
             return self._lent[1]
         return None
 
-    def adopt(self, state: np.ndarray, step: int) -> None:
-        """A read made elsewhere (``chipmunk_compiled``), of the bodies in the last read's order: the state after
-        physics step ``step``."""
+    def keep(self, state: np.ndarray, centres: np.ndarray, headings: np.ndarray, step: int | None = None) -> None:
+        """A read made elsewhere (``chipmunk_compiled``), of the bodies in the last read's order, with the robots'
+        centres and headings gathered; ``step``: the physics step it is the state after, if the caller knows."""
         self.state = state
-        self._read_at = step
+        self._gathered = (state, centres, headings)
+        if step is not None:
+            self._read_at = step
+
+    def centres_headings(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every robot's centre (robots, 2) and heading (unwrapped), from the last read."""
+        if self._gathered is None or self._gathered[0] is not self.state:
+            self._gathered = (self.state, np.ascontiguousarray(self.positions()), self.angles())
+        return self._gathered[1], self._gathered[2]
 
     def lent_push(self) -> _Lent:
         """The push array's lent struct (``push_buffer`` makes it)."""

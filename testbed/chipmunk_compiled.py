@@ -1,17 +1,19 @@
-"""The explicit drive's physics step up to pymunk's own step in one compiled call: read, drive, force push.
+"""Body reads, and the explicit drive's physics step up to pymunk's own, each in one compiled call.
 
-``World._drive_explicit`` reads every body through pymunk's batch iterator
-(``BodyTable.read``), runs the drive's compiled step on what it read
-(``drive_compiled.explicit_step``) and pushes the forces through the set
-iterator (``BodyTable.push``): three calls into compiled code with Python
-between them. At ten robots that Python, run between other work, cost more
-than the three calls' work. Here one numba call does the three: it calls
-Chipmunk's ``cpSpaceEachBody`` with pymunk's get iterator on the arrays the
-table lends (``bodies._Lent``), compares the ids it read with the table's,
-runs ``drive_compiled._step`` and calls ``cpSpaceEachBody`` with the set
+``BodyTable.read`` reads every body through pymunk's batch iterator, and
+``World._drive_explicit`` then runs the drive's compiled step on what it
+read (``drive_compiled.explicit_step``) and pushes the forces through the
+set iterator (``BodyTable.push``): three calls into compiled code with
+Python between them, and the IR sweeps gather every robot's centre and
+heading from the read. Run between other work, that Python cost more than
+the calls' work. Here ``read`` is one numba call: it calls Chipmunk's
+``cpSpaceEachBody`` with pymunk's get iterator on the arrays the table lends
+(``bodies._Lent``), compares the ids it read with the table's, copies the
+state and gathers the robots' centres and headings. ``step`` adds the drive's
+step (``drive_compiled._step``) and ``cpSpaceEachBody`` with the set
 iterator. The same C functions on the same arrays, the same arithmetic: the
-same floats (tested). Where the ids differ (a body added or removed) it stops
-before the drive and the table's own path runs.
+same floats (tested). Where the ids differ (a body added or removed) they
+stop and the table's own path runs.
 
 Chipmunk's ``cpSpaceEachBody`` and pymunk's iterators are C functions of
 pymunk's own extension; the kernel takes their addresses as integers and
@@ -68,15 +70,12 @@ def _call_intrinsic() -> Any:
 _call: Any = None
 
 
-def _explicit(each_body: int, get: int, set_: int, space: int, get_data: int, get_floats: np.ndarray,
-              get_ints: np.ndarray, set_data: int, set_floats: np.ndarray, floats: np.ndarray, ints: np.ndarray,
-              ids: np.ndarray, state: np.ndarray, rows: np.ndarray, cols: np.ndarray, wheels: np.ndarray,
-              enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, traction_m_s2: np.ndarray,
-              traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray, dt: float, push: np.ndarray,
-              wheel_angle: np.ndarray, odometer: np.ndarray) -> bool:
-    """Read every body into ``state`` (their ids into ``ints``); if the ids are ``ids``, the drive's step into
-    ``push`` (zeros) and its force push, and True. ``get_floats``, ``get_ints``, ``set_floats``: the count
-    field of the lent arrays' structs (0: from the start), as int32 views."""
+def _read(each_body: int, get: int, space: int, get_data: int, get_floats: np.ndarray, get_ints: np.ndarray,
+          floats: np.ndarray, ints: np.ndarray, ids: np.ndarray, state: np.ndarray, rows: np.ndarray,
+          cols: np.ndarray, centres: np.ndarray, headings: np.ndarray) -> bool:
+    """Read every body into ``state`` (their ids into ``ints``); if the ids are ``ids``, gather the robots'
+    centres and headings (robot i's body at ``state`` row ``rows[i]``) and True. ``get_floats``, ``get_ints``:
+    the count fields of the lent arrays' structs (0: from the start), as int32 views."""
     get_floats[0] = 0
     get_ints[0] = 0
     _call(each_body, space, get, get_data)
@@ -89,6 +88,24 @@ def _explicit(each_body: int, get: int, set_: int, space: int, get_data: int, ge
     for r in range(count):
         for c in range(stride):
             state[r, c] = floats[r * stride + c]
+    for i in range(rows.shape[0]):
+        centres[i, 0] = state[rows[i], cols[5]]
+        centres[i, 1] = state[rows[i], cols[5] + 1]
+        headings[i] = state[rows[i], cols[0]]
+    return True
+
+
+def _explicit(each_body: int, get: int, set_: int, space: int, get_data: int, get_floats: np.ndarray,
+              get_ints: np.ndarray, set_data: int, set_floats: np.ndarray, floats: np.ndarray, ints: np.ndarray,
+              ids: np.ndarray, state: np.ndarray, rows: np.ndarray, cols: np.ndarray, centres: np.ndarray,
+              headings: np.ndarray, wheels: np.ndarray, enabled: np.ndarray, wheel_radius: np.ndarray,
+              axle: np.ndarray, traction_m_s2: np.ndarray, traction_rad_s2: np.ndarray, mass: np.ndarray,
+              moment: np.ndarray, dt: float, push: np.ndarray, wheel_angle: np.ndarray, odometer: np.ndarray) -> bool:
+    """``_read``; if it read the bodies it knows, the drive's step into ``push`` (zeros) and its force push
+    (``set_floats``: the push struct's count field), and True."""
+    if not _read(each_body, get, space, get_data, get_floats, get_ints, floats, ints, ids, state, rows, cols,
+                 centres, headings):
+        return False
     drive_compiled._step(state, rows, cols[0], cols[1], cols[2], wheels, enabled, wheel_radius, axle,
                          traction_m_s2, traction_rad_s2, mass, moment, dt, push, cols[3], cols[4], wheel_angle,
                          odometer)
@@ -98,12 +115,13 @@ def _explicit(each_body: int, get: int, set_: int, space: int, get_data: int, ge
 
 
 def _compile() -> None:
-    global _call, _explicit, _compiled
+    global _call, _read, _explicit, _compiled
     from numba import njit
 
     _call = _call_intrinsic()
     if not drive_compiled._compiled:
         drive_compiled._compile()
+    _read = njit(cache=True)(_read)  # first: _explicit calls it by its global name
     _explicit = njit(cache=True)(_explicit)
     _compiled = True
 
@@ -134,6 +152,22 @@ def warm() -> None:
     _warm_call()
 
 
+def read(bodies: Any) -> bool:
+    """A read of every body in one call (``BodyTable.read``'s), with the robots' centres and headings
+    gathered; False where it does not apply (no lent arrays, or the bodies changed): nothing was kept."""
+    lent = bodies.lent()
+    if lent is None or not enabled:
+        return False
+    if not _compiled:
+        _compile()
+    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
+    if not _read(EACH_BODY, GET, bodies.space_address, lent.address, lent.float_count, lent.int_count, lent.floats,
+                 lent.ints, bodies.id_array, state, bodies.rows, bodies.kernel_cols, centres, headings):
+        return False
+    bodies.keep(state, centres, headings)
+    return True
+
+
 def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int) -> bool:
     """The explicit drive's step up to pymunk's own, in one call (``World._drive_explicit``'s read, drive step
     and push); ``arrays``: the drives' (``DriveTable.arrays``). False where it does not apply (no lent arrays,
@@ -146,13 +180,14 @@ def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index
         _compile()
     push = bodies.push_buffer()
     pushed = bodies.lent_push()
-    state = np.empty(bodies.state.shape)
+    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
     a = arrays
     if not _explicit(EACH_BODY, GET, SET, bodies.space_address, lent.address, lent.float_count, lent.int_count,
                      pushed.address, pushed.float_count, lent.floats, lent.ints, bodies.id_array, state, bodies.rows,
-                     bodies.explicit_cols, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, a.traction_m_s2,
-                     a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, a.wheel_angle_rad, odometer):
+                     bodies.kernel_cols, centres, headings, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m,
+                     a.traction_m_s2, a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, a.wheel_angle_rad,
+                     odometer):
         bodies.moved()  # it read bodies in another order: the table's own read looks their rows up again
         return False
-    bodies.adopt(state, step_index)
+    bodies.keep(state, centres, headings, step_index)
     return True

@@ -252,6 +252,5 @@ class RayScene:
         world = self.world
         if self._bodies[0] != world.physics_steps or len(self._bodies[2]) != len(world.robots):
             world.bodies.current(world.physics_steps)
-            self._bodies = (world.physics_steps, np.ascontiguousarray(world.bodies.positions()),
-                            world.bodies.angles())
+            self._bodies = (world.physics_steps, *world.bodies.centres_headings())
         return self._bodies

@@ -309,12 +309,14 @@ def test_a_populations_compiled_sensing_gives_the_arrays_floats(monkeypatch, noi
 def test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats(monkeypatch, drive):
     """``BodyTable`` lends arrays of its own to pymunk's batch iterators: every read equals a read through
     ``pymunk.batch`` (ids and floats), across a robot added and one removed mid-run (the arrays sized again),
-    and a run through the lent arrays ends where the same run through ``pymunk.batch`` does, bit for bit."""
+    the robots' centres and headings gathered by the compiled read (``chipmunk_compiled.read``) equal numpy's
+    gather, and a run through the lent arrays ends where the same run through ``pymunk.batch`` does, bit for
+    bit."""
     import pymunk.batch as batch
 
     from testbed import bodies as bodies_module
 
-    ends, reads = [], 0
+    ends, reads, gathered = [], 0, 0
     for lend in (True, False):
         monkeypatch.setattr(bodies_module, "enabled", lend)
         world, robots = crowded_world(n=20, seed=6)
@@ -334,9 +336,13 @@ def test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats(monkeypa
             batch.get_space_bodies(world.space, bodies_module.FLAGS, reference)
             assert world.bodies._ids == bytes(reference.int_buf())
             assert state.tobytes() == bytes(reference.float_buf())
+            centres, headings = world.bodies.centres_headings()  # gathered by the compiled read where it ran
+            assert centres.tobytes() == np.ascontiguousarray(world.bodies.positions()).tobytes()
+            assert headings.tobytes() == world.bodies.angles().tobytes()
             reads += lend and world.bodies._lent is not None and world.bodies._lent[0] == world.space.changes
+            gathered += world.bodies._gathered is not None and world.bodies._gathered[0] is state
         ends.append([(r.body.position.x, r.body.position.y, r.body.angle) for r in robots])
-    assert ends[0] == ends[1] and reads == 29
+    assert ends[0] == ends[1] and reads == 29 and gathered >= 27  # compiled but after the two changes
 
 
 @pytest.mark.parametrize("platform_name", ["epuck", "gritsbot"])
