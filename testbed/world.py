@@ -24,6 +24,7 @@ from testbed import chipmunk_compiled, drive_compiled
 from testbed.arena import MOVABLE, ROBOT, WALL, Arena
 from testbed.bodies import BodyTable
 from testbed.drive import DriveModel, DriveTable
+from testbed.kernel import Kernel
 from testbed.platforms import Platform
 from testbed.rng import Streams
 from testbed.robot import Robot
@@ -63,8 +64,11 @@ class World:
         one call per copy, as before; the same observations)."""
         self.arena, self.physics_dt_s, self.sensor_noise = arena, physics_dt_s, sensor_noise
         self.drive_model, self.bulk_rx = drive_model, bulk_rx
+        self.back_to_back = True
+        """Whether physics steps with nothing due between them run back to back, without an event each
+        (``testbed.kernel``); benchmarks turn it off."""
         self.streams = Streams(seed)
-        self.env = simpy.Environment()
+        self.env = Kernel()
         self.space = CountingSpace()
         self.space.gravity = (0.0, 0.0)
         # Chipmunk's defaults assume pixel units; in metres they must shrink.
@@ -303,17 +307,23 @@ class World:
 
     # --- processes ----------------------------------------------------------------------
     def _physics(self) -> Iterator[simpy.Event]:
-        dt = self.physics_dt_s
+        dt, env = self.physics_dt_s, self.env
         while True:
-            yield self.env.timeout(dt)
+            yield env.timeout(dt)
             start = time.perf_counter()
-            if self.drive_model == "explicit":
-                self._drive_explicit(dt)
-            elif len(self.robots) >= BATCH_MIN_ROBOTS:
-                self._drive_batched(dt)
-            else:
-                self._drive_each(dt)
+            self._physics_step(dt)
+            while self.back_to_back and env.peek() > env.now + dt:  # nothing is due before the next step
+                env.advance_to(env.now + dt)  # (testbed.kernel: the same times, the same order)
+                self._physics_step(dt)
             self.physics_wall_s += time.perf_counter() - start
+
+    def _physics_step(self, dt: float) -> None:
+        if self.drive_model == "explicit":
+            self._drive_explicit(dt)
+        elif len(self.robots) >= BATCH_MIN_ROBOTS:
+            self._drive_batched(dt)
+        else:
+            self._drive_each(dt)
 
     def _drive_batched(self, dt: float) -> None:
         """One physics step with every robot's drive and odometer in numpy (``pymunk.batch``)."""

@@ -431,3 +431,52 @@ def test_the_explicit_drives_read_drive_and_push_in_one_call_give_the_three_call
             assert 195 <= taken < 200 and sum(calls) == taken and len(calls) == world.physics_steps
     assert ends[0] == ends[1]
     assert sum(r.counters.robot_collisions for r in robots) > 0
+
+
+def back_to_back_run(back_to_back: bool) -> list:
+    """A crowded table's run with calls between physics steps and at a step's exact time, a command changed
+    mid-run, and runs split between steps and on them: what each call saw (time, step count, poses)."""
+    world, robots = crowded_world(n=12, seed=4)
+    world.back_to_back = back_to_back
+    for i, r in enumerate(robots):
+        r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
+    log = []
+
+    def look(t_s: float) -> None:
+        log.append((t_s, world.physics_steps, world.poses().tobytes()))
+
+    def at_a_steps_time(t_s: float) -> None:  # a call due exactly when a step is, scheduled before that step
+        step_s = 0.0
+        while step_s <= t_s + world.physics_dt_s:
+            step_s += world.physics_dt_s  # the steps' times, as their timeouts add them
+        assert t_s + (step_s - t_s) == step_s
+        world.env.timeout(step_s - t_s).callbacks.append(lambda _event: look(world.env.now))
+
+    world.every(0.137, look)
+    world.at(0.3, lambda t: (robots[0].act(Action(wheels=(-2.0, 2.0))), look(t)))
+    world.at(0.3 + 1e-9, look)
+    for t_s in (0.005, 0.505, 1.2345):
+        world.at(t_s, at_a_steps_time)
+    for until in (0.25, 0.6, 1.0, 2.005):
+        world.run(until)
+        look(world.env.now)
+    return log
+
+
+def test_physics_steps_back_to_back_give_the_runs_of_one_event_each(monkeypatch):
+    """``World.back_to_back`` (steps with nothing due between them taken without an event each,
+    ``testbed.kernel``) against one event per step: every call sees the same time, step count and poses as
+    bytes; the steps did run back to back."""
+    from testbed.kernel import Kernel
+
+    advanced, advance = [], Kernel.advance_to
+
+    def counted(env, t_s):
+        advanced.append(t_s)
+        advance(env, t_s)
+
+    monkeypatch.setattr(Kernel, "advance_to", counted)
+    together = back_to_back_run(True)
+    assert len(advanced) > 100
+    advanced.clear()
+    assert back_to_back_run(False) == together and len(together) > 15 and not advanced

@@ -1,0 +1,24 @@
+"""The world's discrete-event kernel: SimPy's environment, and a clock a process may move on by itself.
+
+A physics step is one SimPy event every 10 ms. Where a population is all
+there is, nothing else happens between two steps for most of a control
+period, and the kernel's work per event (a timeout made, pushed on the
+heap, popped, the process resumed) costs as much as a small world's step.
+``World._physics`` then takes its next steps back to back: while the next
+event due (``peek``) lies after the next step's time, no other event could
+come first or see the world between them, so the step is taken at once with
+the clock set to its time (``advance_to``), as SimPy would set it. The times
+are the same floats (each the last plus the step, as a timeout computes
+them); an event due at the same time as a step stops the run of steps,
+because it was scheduled first and SimPy would run it first.
+"""
+
+from __future__ import annotations
+
+import simpy
+
+
+class Kernel(simpy.Environment):
+    def advance_to(self, t_s: float) -> None:
+        """Set the clock to ``t_s``; the caller checked that no event is due at or before it."""
+        self._now = t_s
