@@ -38,7 +38,8 @@ from pymunk._chipmunk import ffi, lib
 from testbed import drive_compiled
 
 enabled = True
-"""Whether ``World._drive_explicit`` takes the one call where it applies; benchmarks turn it off."""
+"""Whether body reads and the explicit drive's step take their one call where it applies; benchmarks turn it
+off."""
 
 EACH_BODY, GET, SET = (int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in
                        ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched"))
@@ -127,7 +128,7 @@ def _compile() -> None:
 
 
 def _warm_call() -> None:
-    """The read, drive and push of a space with one body."""
+    """A read, and a read, drive and push, of a space with one body."""
     import pymunk
 
     from testbed.bodies import BodyTable
@@ -143,6 +144,7 @@ def _warm_call() -> None:
     one = np.ones(1)
     arrays = DriveArrays(np.zeros((1, 2)), np.ones(1, bool), one, one, np.zeros((1, 2)), one, one, one, one, one)
     step(table, arrays, 0.01, np.zeros(1), 0)
+    read(table)
 
 
 def warm() -> None:
