@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= results/lamp_small
 
-.PHONY: run test bench profile calibrate docs lint clean
+.PHONY: run test bench profile calibrate docs lint clean clean-kernels
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -46,5 +46,10 @@ profile: $(VENV)/.installed
 lint: $(VENV)/.installed
 	$(BIN)/ruff check .
 
-clean:
+clean: clean-kernels
 	rm -rf $(VENV) results
+
+# numba keys a cached kernel on its own file's source, not on the kernels it calls: after editing a kernel
+# that another one calls (a sweep, a table lookup, the drive step), delete the cached copies.
+clean-kernels:
+	find . -path ./.venv -prune -o -name '*.nb[ci]' -print | xargs -r rm -f

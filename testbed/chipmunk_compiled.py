@@ -22,9 +22,10 @@ cast to a function pointer, then a call), so that it can be cached like the
 other kernels (a kernel that holds a ctypes function cannot: it would be
 compiled again in every process, 0.9 s here).
 
-numba's cache is keyed on each kernel's own file: after editing
-``drive_compiled._step``, touch this file so the cached copy is compiled
-again (``test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats``
+numba keys a cached kernel on a hash of its own file's source, not on the
+kernels it calls: after editing ``drive_compiled._step``, ``make
+clean-kernels`` deletes the cached copies (touching this file does nothing;
+``test_the_explicit_drives_read_drive_and_push_in_one_call_give_the_three_calls_floats``
 fails on a stale copy that computes other floats).
 """
 

@@ -17,10 +17,12 @@ offsets, the platform's floor and encoder figures, the arena's floor) are
 packed once into one float array, its ``kit`` (``kit_of``; the ``K_*``
 offsets name its fields): numba's call cost grows with each argument.
 
-numba's cache is keyed on each kernel's own file: after editing a loop this
-one calls, touch this file so the cached copy is compiled again.
-``test_a_populations_fused_sensing_gives_each_sensors_floats`` fails on a
-stale copy that computes other floats.
+numba keys a cached kernel on a hash of its own file's source, not on the
+loops it calls: after editing one of those, ``make clean-kernels`` deletes
+the cached copies (touching this file does nothing). A stale copy keeps the
+old loops: ``test_a_populations_compiled_sensing_gives_the_arrays_floats``
+fails on one that computes other floats; one that computes the same floats
+more slowly (the sweep before it skipped far robots) passes.
 """
 
 from __future__ import annotations

@@ -18,9 +18,10 @@ angles) are packed once into one float array, its ``kit``
 (``kit_of``; the ``K_*`` offsets below name its fields): numba's call cost
 grows with the number of arguments, about 0.4 us each.
 
-numba's cache is keyed on each kernel's own file: after editing a loop this
-one calls (the sweep, the IR table lookup, the floor), touch this file so the
-cached copy is compiled again. ``test_a_robots_fused_sensing_gives_each_sensors_floats``
+numba keys a cached kernel on a hash of its own file's source, not on the
+loops it calls: after editing one of those (the sweep, the IR table lookup,
+the floor), ``make clean-kernels`` deletes the cached copies (touching this
+file does nothing). ``test_a_robots_fused_sensing_gives_each_sensors_floats``
 fails on a stale copy that computes other floats.
 """
 
