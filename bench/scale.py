@@ -27,12 +27,11 @@ Before/after ratios of each optimization, measured in this run:
   turn;
 - the explicit drive's step compiled (``testbed.drive_compiled``, any N)
   against its numpy version: one physics step;
-- up to 128 robots, within one run, switched on and off in turn: reads and
-  pushes through arrays lent to pymunk's batch iterators
-  (``testbed.bodies.enabled``; off, it takes the next one off too), the
-  explicit drive's read, step and push in one compiled call
-  (``testbed.chipmunk_compiled``), a tick's sensing in one compiled call
-  (``testbed.population_sensing_compiled``) and the random walk's decisions
+- up to 128 robots, within one run, switched on and off in turn: body reads
+  (and the explicit drive's read, step and force push) in one compiled call
+  on arrays lent to pymunk's batch iterators (``testbed.chipmunk_compiled``),
+  a tick's sensing in one compiled call
+  (``testbed.population_sensing_compiled``), the random walk's decisions
   in one compiled loop (``RandomWalkPopulation.compiled``), physics steps
   back to back where nothing is due between them (``World.back_to_back``);
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
@@ -88,7 +87,6 @@ from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
 from testbed import (  # noqa: E402
-    bodies,
     chipmunk_compiled,
     drive_compiled,
     encoders_compiled,
@@ -335,7 +333,7 @@ def main() -> None:
                   f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")
             slot_s = min(2.0, max(0.1, 20.0 / n))
             world, population = warmed(n, False, False, 1.0)
-            switches = (("enabled", bodies), ("enabled", chipmunk_compiled), ("enabled", population_sensing_compiled),
+            switches = (("enabled", chipmunk_compiled), ("enabled", population_sensing_compiled),
                         ("compiled", population.agent), ("back_to_back", world))
             for (name, owner), (_, on, off) in zip(switches, alternating(world, 1.0, switches, 20, slot_s),
                                                    strict=True):

@@ -8,16 +8,17 @@ arrays, and writes the control bodies' velocities back in one call. The rows
 follow pymunk's iteration order, which changes when bodies are added, so the
 row of each body is looked up again whenever the body ids change.
 
-Where the space counts its adds and removes (``CountingSpace.changes``), the
-reads and pushes skip ``pymunk.batch``'s Python (a C struct made and a
+Where the space counts its adds and removes (``CountingSpace.changes``), a
+read is one compiled call (``chipmunk_compiled.read``) that calls pymunk's
+batch iterator itself on arrays the table lends it, in C structs made once
+(``_Lent``), instead of ``pymunk.batch``'s Python (a struct made and a
 function looked up per call, the floats copied out of its own array): the
-table lends pymunk's batch iterators arrays of its own, in structs made once,
-and calls ``cpSpaceEachBody`` itself. These are the same C functions on the
-same fields, so the floats are the same (tested). pymunk's arrays grow by
-``realloc`` when a read nears their end, which on an array lent from numpy
-would be a crash: so the lent arrays hold ``SLACK`` more values than the
-bodies need, and are sized by a read through ``pymunk.batch`` after every
-add or remove, the only way the number of bodies changes.
+same C function on the same fields, so the same floats (tested). pymunk's
+arrays grow by ``realloc`` when a read nears their end, which on an array
+lent from numpy would be a crash: so the lent arrays hold ``SLACK`` more
+values than the bodies need, and are sized by a read through
+``pymunk.batch`` after every add or remove, the only way the number of
+bodies changes.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 import pymunk.batch as batch
-from pymunk._chipmunk import ffi, lib
+from pymunk._chipmunk import ffi
 
 from testbed import chipmunk_compiled
 
@@ -33,14 +34,9 @@ F = batch.BodyFields
 FLAGS = F.BODY_ID | F.ANGLE | F.POSITION | F.VELOCITY | F.ANGULAR_VELOCITY
 WRITE = F.VELOCITY | F.ANGULAR_VELOCITY
 PUSH = F.FORCE | F.TORQUE
-enabled = True
-"""Whether reads and pushes go through the arrays lent to pymunk, where the space counts its changes; benchmarks
-turn it off."""
 SLACK = 8
 """Values a lent array holds beyond what a read writes: pymunk reallocates its array when a push finds fewer
 than three free."""
-_GET = ffi.addressof(lib, "pmSpaceBodyGetIteratorFuncBatched")
-_SET = ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched")
 
 
 class _Lent:
@@ -61,11 +57,6 @@ class _Lent:
         """The data struct's address, and the structs' count fields as int32 views (``chipmunk_compiled``)."""
         self.float_count = np.frombuffer(ffi.buffer(self.float_array), np.int32)[:1]
         self.int_count = np.frombuffer(ffi.buffer(self.int_array), np.int32)[:1]
-
-    def each_body(self, space: pymunk.Space, function: ffi.CData) -> None:
-        """Every body through ``function`` (get: append to the arrays; set: take from them), from the start."""
-        self.float_array.num = self.int_array.num = 0
-        lib.cpSpaceEachBody(space._space, function, self.data)
 
 
 class BodyTable:
@@ -117,23 +108,15 @@ class BodyTable:
         """(bodies in the space, stride) floats; robot i's row is ``rows[i]``."""
         if chipmunk_compiled.read(self):  # in one compiled call, where the lent arrays fit and the ids are known
             return self.state
+        self._buffer.clear()
+        batch.get_space_bodies(self.space, FLAGS, self._buffer)
+        ids = bytes(self._buffer.int_buf())
+        state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
         changes = getattr(self.space, "changes", None)
-        lent = self._lent
-        if enabled and lent is not None and lent[0] == changes:
-            lent = lent[1]
-            lent.each_body(self.space, _GET)
-            count = lent.int_array.num
-            ids = lent.ints[:count].tobytes()
-            state = lent.floats[:count * self.stride].reshape(count, self.stride).copy()
-        else:
-            self._buffer.clear()
-            batch.get_space_bodies(self.space, FLAGS, self._buffer)
-            ids = bytes(self._buffer.int_buf())
-            state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
-            if enabled and changes is not None:  # lend arrays this size until the space changes
-                count = len(state)
-                self._lent = (changes, _Lent(FLAGS, np.zeros(count * self.stride + SLACK),
-                                             np.zeros(count + SLACK, np.uintp)))
+        if chipmunk_compiled.enabled and changes is not None:  # lend arrays this size until the space changes
+            count = len(state)
+            self._lent = (changes, _Lent(FLAGS, np.zeros(count * self.stride + SLACK),
+                                         np.zeros(count + SLACK, np.uintp)))
         if ids != self._ids:  # compared as bytes: numpy's array_equal cost as much as the read
             row_of = {int(i): r for r, i in enumerate(np.frombuffer(ids, np.uintp))}
             self.rows = np.array([row_of[b.id] for b in self.bodies], int)
@@ -147,8 +130,8 @@ class BodyTable:
 
     def lent(self) -> _Lent | None:
         """The arrays lent for reads, if they fit the space as it is and its ids are known; else None."""
-        if enabled and self._lent is not None and self._lent[0] == getattr(self.space, "changes", None) and \
-                len(self.id_array) == len(self.state):
+        if chipmunk_compiled.enabled and self._lent is not None and \
+                self._lent[0] == getattr(self.space, "changes", None) and len(self.id_array) == len(self.state):
             return self._lent[1]
         return None
 
@@ -218,7 +201,8 @@ class BodyTable:
         """Zeros, one row per body in the space: ``push`` applies its force and torque columns.
 
         The same array every step while the space holds as many bodies, lent to pymunk once (without a
-        copy), so a step allocates nothing here."""
+        copy: ``Buffer.set_float_buf`` keeps it, and ``chipmunk_compiled.step`` pushes it through its own
+        struct), so a step allocates nothing here."""
         shape = (len(self.state), self.push_stride)
         if self._push is None or self._push[0].shape != shape:
             out = np.zeros(shape)
@@ -232,10 +216,7 @@ class BodyTable:
 
     def push(self) -> None:
         """Apply the force and torque columns of the array ``push_buffer`` returned last."""
-        if enabled and self._lent is not None and self._lent[0] == getattr(self.space, "changes", None):
-            self._lent_push.each_body(self.space, _SET)  # the bodies are those the array was made for
-        else:
-            batch.set_space_bodies(self.space, PUSH, self._push[1])
+        batch.set_space_bodies(self.space, PUSH, self._push[1])
 
     def _write(self, rows: np.ndarray, vx: np.ndarray, vy: np.ndarray, angular: np.ndarray) -> None:
         v, w = self.col[F.VELOCITY], self.col[F.ANGULAR_VELOCITY]

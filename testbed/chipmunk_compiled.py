@@ -39,8 +39,8 @@ from pymunk._chipmunk import ffi, lib
 from testbed import drive_compiled
 
 enabled = True
-"""Whether body reads and the explicit drive's step take their one call where it applies; benchmarks turn it
-off."""
+"""Whether body reads and the explicit drive's step take their one call where it applies (and the table lends
+arrays for it); benchmarks turn it off."""
 
 EACH_BODY, GET, SET = (int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in
                        ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched"))
@@ -159,7 +159,7 @@ def read(bodies: Any) -> bool:
     """A read of every body in one call (``BodyTable.read``'s), with the robots' centres and headings
     gathered; False where it does not apply (no lent arrays, or the bodies changed): nothing was kept."""
     lent = bodies.lent()
-    if lent is None or not enabled:
+    if lent is None:
         return False
     if not _compiled:
         _compile()

@@ -306,19 +306,20 @@ def test_a_populations_compiled_sensing_gives_the_arrays_floats(monkeypatch, noi
 
 
 @pytest.mark.parametrize("drive", ["explicit", "joint"])
-def test_reads_and_pushes_through_lent_arrays_give_pymunk_batchs_floats(monkeypatch, drive):
-    """``BodyTable`` lends arrays of its own to pymunk's batch iterators: every read equals a read through
-    ``pymunk.batch`` (ids and floats), across a robot added and one removed mid-run (the arrays sized again),
-    the robots' centres and headings gathered by the compiled read (``chipmunk_compiled.read``) equal numpy's
-    gather, and a run through the lent arrays ends where the same run through ``pymunk.batch`` does, bit for
-    bit."""
+def test_reads_through_lent_arrays_give_pymunk_batchs_floats(monkeypatch, drive):
+    """``BodyTable`` reads in one compiled call on arrays it lends to pymunk's batch iterator
+    (``chipmunk_compiled.read``): every read equals a read through ``pymunk.batch`` (ids and floats), across a
+    robot added and one removed mid-run (the arrays sized again), the robots' centres and headings it gathers
+    equal numpy's gather, and a run through the lent arrays ends where the same run through ``pymunk.batch``
+    does, bit for bit."""
     import pymunk.batch as batch
 
     from testbed import bodies as bodies_module
+    from testbed import chipmunk_compiled
 
     ends, reads, gathered = [], 0, 0
     for lend in (True, False):
-        monkeypatch.setattr(bodies_module, "enabled", lend)
+        monkeypatch.setattr(chipmunk_compiled, "enabled", lend)
         world, robots = crowded_world(n=20, seed=6)
         world = World(world.arena, 6, drive_model=drive)
         robots = [world.add_robot(EPUCK, r.pose) for r in robots]
