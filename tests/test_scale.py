@@ -333,6 +333,7 @@ def test_reads_through_lent_arrays_give_pymunk_batchs_floats(monkeypatch, drive)
                 world.space.remove(robots[5].shape)
             world.run(float(until))
             state = world.bodies.read()
+            gathered += world.bodies._gathered is not None and world.bodies._gathered[0] is state  # by the read
             reference = batch.Buffer()
             batch.get_space_bodies(world.space, bodies_module.FLAGS, reference)
             assert world.bodies._ids == bytes(reference.int_buf())
@@ -341,9 +342,8 @@ def test_reads_through_lent_arrays_give_pymunk_batchs_floats(monkeypatch, drive)
             assert centres.tobytes() == np.ascontiguousarray(world.bodies.positions()).tobytes()
             assert headings.tobytes() == world.bodies.angles().tobytes()
             reads += lend and world.bodies._lent is not None and world.bodies._lent[0] == world.space.changes
-            gathered += world.bodies._gathered is not None and world.bodies._gathered[0] is state
         ends.append([(r.body.position.x, r.body.position.y, r.body.angle) for r in robots])
-    assert ends[0] == ends[1] and reads == 29 and gathered >= 27  # compiled but after the two changes
+    assert ends[0] == ends[1] and reads == gathered == 29  # every read here compiled (the steps read first)
 
 
 @pytest.mark.parametrize("platform_name", ["epuck", "gritsbot"])
