@@ -209,7 +209,8 @@ class BodyTable:
             buffer = batch.Buffer()
             buffer.set_float_buf(out)
             self._push = (out, buffer)
-            self._lent_push = _Lent(PUSH, out.reshape(-1), np.zeros(1, np.uintp))
+            if chipmunk_compiled.available:
+                self._lent_push = _Lent(PUSH, out.reshape(-1), np.zeros(1, np.uintp))
         else:
             self._push[0].fill(0.0)
         return self._push[0]

@@ -38,13 +38,28 @@ from pymunk._chipmunk import ffi, lib
 
 from testbed import drive_compiled
 
-enabled = True
+
+def _addresses() -> tuple[int, int, int] | None:
+    """The addresses of Chipmunk's body iteration and of pymunk's batch get and set iterators, where pymunk's
+    batch structs are laid out as this module reads them (a count first, as an int32; 8-byte floats and ids):
+    checked, not assumed, since they are pymunk's own (its 7.x); else None."""
+    try:
+        laid_out = (ffi.offsetof("pmFloatArray", "num") == 0 and ffi.offsetof("pmIntArray", "num") == 0
+                    and ffi.sizeof("int") == 4 and ffi.sizeof("cpFloat") == 8 and ffi.sizeof("uintptr_t") == 8)
+        names = ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched")
+        each_body, get, set_ = (int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in names)
+    except (AttributeError, TypeError, ffi.error):
+        return None
+    return (each_body, get, set_) if laid_out else None
+
+
+_found = _addresses()
+EACH_BODY, GET, SET = _found or (0, 0, 0)
+available = _found is not None
+"""Whether pymunk's batch structs are as this module reads them."""
+enabled = available
 """Whether body reads and the explicit drive's step take their one call where it applies (and the table lends
 arrays for it); benchmarks turn it off."""
-
-EACH_BODY, GET, SET = (int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in
-                       ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched"))
-"""The addresses of Chipmunk's body iteration and of pymunk's batch get and set iterators."""
 
 _compiled = False
 
