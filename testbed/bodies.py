@@ -113,7 +113,8 @@ class BodyTable:
         ids = bytes(self._buffer.int_buf())
         state = np.frombuffer(self._buffer.float_buf(), float).reshape(-1, self.stride).copy()
         changes = getattr(self.space, "changes", None)
-        if chipmunk_compiled.enabled and changes is not None:  # lend arrays this size until the space changes
+        lend = chipmunk_compiled.available and chipmunk_compiled.enabled and changes is not None
+        if lend:  # arrays this size, until the space changes
             count = len(state)
             self._lent = (changes, _Lent(FLAGS, np.zeros(count * self.stride + SLACK),
                                          np.zeros(count + SLACK, np.uintp)))
