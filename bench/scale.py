@@ -32,8 +32,11 @@ Before/after ratios of each optimization, measured in this run:
   on arrays lent to pymunk's batch iterators (``testbed.chipmunk_compiled``),
   a tick's sensing in one compiled call
   (``testbed.population_sensing_compiled``), the random walk's decisions
-  in one compiled loop (``RandomWalkPopulation.compiled``), physics steps
-  back to back where nothing is due between them (``World.back_to_back``);
+  in one compiled loop (``RandomWalkPopulation.compiled``), a run of
+  explicit drive steps with Chipmunk's own step in one compiled call
+  (``World.steps_in_one_call``) and physics steps back to back where
+  nothing is due between them (``World.back_to_back``; off, each step is an
+  event, so neither runs);
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
   with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``), and
   the IR readings, floor readings and encoder counts compiled
@@ -334,7 +337,7 @@ def main() -> None:
             slot_s = min(2.0, max(0.1, 20.0 / n))
             world, population = warmed(n, False, False, 1.0)
             switches = (("enabled", chipmunk_compiled), ("enabled", population_sensing_compiled),
-                        ("compiled", population.agent), ("back_to_back", world))
+                        ("compiled", population.agent), ("steps_in_one_call", world), ("back_to_back", world))
             for (name, owner), (_, on, off) in zip(switches, alternating(world, 1.0, switches, 20, slot_s),
                                                    strict=True):
                 print(f"  N={n:>5} one run, radio off, {getattr(owner, '__name__', type(owner).__name__)}.{name} on "

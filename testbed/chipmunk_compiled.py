@@ -13,7 +13,10 @@ state and gathers the robots' centres and headings. ``step`` adds the drive's
 step (``drive_compiled._step``) and ``cpSpaceEachBody`` with the set
 iterator. The same C functions on the same arrays, the same arithmetic: the
 same floats (tested). Where the ids differ (a body added or removed) they
-stop and the table's own path runs.
+stop and the table's own path runs. ``steps`` makes a run of such steps,
+each followed by Chipmunk's ``cpSpaceStep`` (called by its address, where
+the world found that pymunk's ``Space.step`` would do nothing more), one
+call: between a population's ticks nothing else happens.
 
 Chipmunk's ``cpSpaceEachBody`` and pymunk's iterators are C functions of
 pymunk's own extension; the kernel takes their addresses as integers and
@@ -39,22 +42,23 @@ from pymunk._chipmunk import ffi, lib
 from testbed import drive_compiled
 
 
-def _addresses() -> tuple[int, int, int] | None:
-    """The addresses of Chipmunk's body iteration and of pymunk's batch get and set iterators, where pymunk's
-    batch structs are laid out as this module reads them (a count first, as an int32; 8-byte floats and ids):
-    checked, not assumed, since they are pymunk's own (its 7.x); else None."""
+def _addresses() -> tuple[int, int, int, int] | None:
+    """The addresses of Chipmunk's body iteration, of pymunk's batch get and set iterators and of Chipmunk's
+    step, where pymunk's batch structs are laid out as this module reads them (a count first, as an int32;
+    8-byte floats and ids): checked, not assumed, since they are pymunk's own (its 7.x); else None."""
     try:
         laid_out = (ffi.offsetof("pmFloatArray", "num") == 0 and ffi.offsetof("pmIntArray", "num") == 0
                     and ffi.sizeof("int") == 4 and ffi.sizeof("cpFloat") == 8 and ffi.sizeof("uintptr_t") == 8)
-        names = ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched")
-        each_body, get, set_ = (int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in names)
+        names = ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched",
+                 "cpSpaceStep")
+        addresses = tuple(int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in names)
     except (AttributeError, TypeError, ffi.error):
         return None
-    return (each_body, get, set_) if laid_out else None
+    return addresses if laid_out else None
 
 
 _found = _addresses()
-EACH_BODY, GET, SET = _found or (0, 0, 0)
+EACH_BODY, GET, SET, SPACE_STEP = _found or (0, 0, 0, 0)
 available = _found is not None
 """Whether pymunk's batch structs are as this module reads them."""
 enabled = available
@@ -64,27 +68,36 @@ arrays for it); benchmarks turn it off."""
 _compiled = False
 
 
-def _call_intrinsic() -> Any:
+def _call_intrinsics() -> tuple[Any, Any]:
     """``_call(function, a, b, c)``: call the C function at address ``function`` (``void f(void *, void *,
-    void *)``) with three addresses; made at the first compile, so that importing this module loads no numba."""
+    void *)``) with three addresses; ``_call_step(function, a, x)``: one of ``void f(void *, double)``. Made at
+    the first compile, so that importing this module loads no numba."""
     from llvmlite import ir
     from numba import types
     from numba.extending import intrinsic
 
-    @intrinsic
-    def call(typingctx: Any, function: Any, a: Any, b: Any, c: Any) -> tuple[Any, Any]:
+    def calling(arguments: tuple[Any, ...]) -> Any:
         def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-            word = context.get_value_type(types.uintp)
-            pointer = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [word] * 3).as_pointer())
+            kinds = [context.get_value_type(kind) for kind in arguments]
+            pointer = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), kinds).as_pointer())
             builder.call(pointer, args[1:])
             return context.get_dummy_value()
 
-        return types.void(types.uintp, types.uintp, types.uintp, types.uintp), codegen
+        return codegen
 
-    return call
+    @intrinsic
+    def call(typingctx: Any, function: Any, a: Any, b: Any, c: Any) -> tuple[Any, Any]:
+        return types.void(types.uintp, types.uintp, types.uintp, types.uintp), calling((types.uintp,) * 3)
+
+    @intrinsic
+    def call_step(typingctx: Any, function: Any, a: Any, x: Any) -> tuple[Any, Any]:
+        return types.void(types.uintp, types.uintp, types.float64), calling((types.uintp, types.float64))
+
+    return call, call_step
 
 
 _call: Any = None
+_call_step: Any = None
 
 
 def _read(each_body: int, get: int, space: int, get_data: int, get_floats: np.ndarray, get_ints: np.ndarray,
@@ -131,15 +144,35 @@ def _explicit(each_body: int, get: int, set_: int, space: int, get_data: int, ge
     return True
 
 
+def _explicit_steps(each_body: int, get: int, set_: int, space_step: int, count: int, space: int, get_data: int,
+                    get_floats: np.ndarray, get_ints: np.ndarray, set_data: int, set_floats: np.ndarray,
+                    floats: np.ndarray, ints: np.ndarray, ids: np.ndarray, state: np.ndarray, rows: np.ndarray,
+                    cols: np.ndarray, centres: np.ndarray, headings: np.ndarray, wheels: np.ndarray,
+                    enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, traction_m_s2: np.ndarray,
+                    traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray, dt: float, push: np.ndarray,
+                    wheel_angle: np.ndarray, odometer: np.ndarray) -> int:
+    """Up to ``count`` times ``_explicit`` and Chipmunk's step; the steps made (fewer only where a read found
+    bodies it does not know). ``push``'s rows of bodies that are not robots stay zero, as ``_step`` never
+    writes them."""
+    for i in range(count):
+        if not _explicit(each_body, get, set_, space, get_data, get_floats, get_ints, set_data, set_floats, floats,
+                         ints, ids, state, rows, cols, centres, headings, wheels, enabled, wheel_radius, axle,
+                         traction_m_s2, traction_rad_s2, mass, moment, dt, push, wheel_angle, odometer):
+            return i
+        _call_step(space_step, space, dt)
+    return count
+
+
 def _compile() -> None:
-    global _call, _read, _explicit, _compiled
+    global _call, _call_step, _read, _explicit, _explicit_steps, _compiled
     from numba import njit
 
-    _call = _call_intrinsic()
+    _call, _call_step = _call_intrinsics()
     if not drive_compiled._compiled:
         drive_compiled._compile()
     _read = njit(cache=True)(_read)  # first: _explicit calls it by its global name
     _explicit = njit(cache=True)(_explicit)
+    _explicit_steps = njit(cache=True)(_explicit_steps)
     _compiled = True
 
 
@@ -161,6 +194,7 @@ def _warm_call() -> None:
     arrays = DriveArrays(np.zeros((1, 2)), np.ones(1, bool), one, one, np.zeros((1, 2)), one, one, one, one, one)
     step(table, arrays, 0.01, np.zeros(1), 0)
     read(table)
+    steps(table, arrays, 0.01, np.zeros(1), 1, 2)
 
 
 def warm() -> None:
@@ -209,3 +243,29 @@ def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index
         return False
     bodies.keep(state, centres, headings, step_index)
     return True
+
+
+def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int) -> int:
+    """Up to ``count`` explicit drive steps, each ``step``'s and Chipmunk's own step, in one call; the steps made
+    (0 where it does not apply, as for ``step``). Chipmunk's step is called directly, not through pymunk's
+    ``Space.step``: the caller checked that the space's wrapper would do nothing more (``World``'s
+    ``_space_steps_directly``). Collision callbacks run inside it as they do under ``Space.step``."""
+    lent = bodies.lent()
+    if lent is None or count <= 0:
+        return 0
+    if not _compiled:
+        _compile()
+    push = bodies.push_buffer()
+    pushed = bodies.lent_push()
+    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
+    a = arrays
+    made = _explicit_steps(EACH_BODY, GET, SET, SPACE_STEP, count, bodies.space_address, lent.address,
+                           lent.float_count, lent.int_count, pushed.address, pushed.float_count, lent.floats,
+                           lent.ints, bodies.id_array, state, bodies.rows, bodies.kernel_cols, centres, headings,
+                           a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, a.traction_m_s2,
+                           a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, a.wheel_angle_rad, odometer)
+    if made < count:
+        bodies.moved()
+    if made:
+        bodies.keep(state, centres, headings, step_index + made - 1)
+    return made

@@ -153,9 +153,15 @@ def warm() -> None:
 
 class CountingSpace(pymunk.Space):
     """A pymunk space that counts the calls that add or remove its shapes, bodies or joints: a RayScene
-    looks at the shapes again only when the count moved (comparing them at every tick cost half a sweep)."""
+    looks at the shapes again only when the count moved (comparing them at every tick cost half a sweep).
+    It counts the collision callbacks set too (``World._space_steps_directly``)."""
 
     changes = 0
+    handlers_set = 0
+
+    def on_collision(self, *args: Any, **kwargs: Any) -> None:
+        super().on_collision(*args, **kwargs)
+        self.handlers_set += 1
 
     def add(self, *objs: Any) -> None:
         super().add(*objs)

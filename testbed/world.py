@@ -33,6 +33,8 @@ from testbed.segment_query_compiled import CountingSpace, RayScene
 BATCH_MIN_ROBOTS = 32
 """From this many robots the physics step reads and writes body state in batches (bench/scale.py: below it,
 the batch buffers cost more than the per-robot attribute access they save)."""
+STEPS_IN_ONE_CALL_MAX = 100_000
+"""The most physics steps one compiled call takes (1,000 simulated seconds): a bound, should nothing be due."""
 
 
 WORLD_LISTENERS: ContextVar[tuple[Callable[[World], None], ...]] = ContextVar("world_listeners", default=())
@@ -67,6 +69,9 @@ class World:
         self.back_to_back = True
         """Whether physics steps with nothing due between them run back to back, without an event each
         (``testbed.kernel``); benchmarks turn it off."""
+        self.steps_in_one_call = True
+        """Whether such a run of explicit drive steps is one compiled call, Chipmunk's step included
+        (``chipmunk_compiled.steps``); benchmarks turn it off."""
         self.streams = Streams(seed)
         self.env = Kernel()
         self.space = CountingSpace()
@@ -81,7 +86,7 @@ class World:
         self.agent_wall_s = 0.0
         """Of ``control_wall_s``, the agents' own ``step`` calls: what no speed-up of the testbed removes."""
         self.pymunk_wall_s = 0.0
-        """Of ``physics_wall_s``, pymunk's ``Space.step`` alone."""
+        """Of ``physics_wall_s``, pymunk's ``Space.step`` alone (not the steps made in one compiled call)."""
         self.movables = arena.build(self.space)
         self.ray_scene = RayScene(self)
         """Per-robot IR sweeps through compiled Chipmunk queries where the space allows (the robots' own)."""
@@ -115,6 +120,9 @@ class World:
         self.space.on_collision(ROBOT, ROBOT, begin=self._robot_robot)
         self.space.on_collision(ROBOT, WALL, begin=self._robot_other("wall_collisions"))
         self.space.on_collision(ROBOT, MOVABLE, begin=self._robot_other("object_collisions"))
+        self._own_handlers = self.space.handlers_set
+        """The collision callbacks the world set (counters only): with no others set since, Chipmunk's step may
+        be called directly (``_space_steps_directly``)."""
         self.env.process(self._physics())
         for listener in WORLD_LISTENERS.get():
             listener(self)
@@ -313,9 +321,46 @@ class World:
             start = time.perf_counter()
             self._physics_step(dt)
             while self.back_to_back and env.peek() > env.now + dt:  # nothing is due before the next step
+                if self._steps_in_one_call(dt):
+                    continue
                 env.advance_to(env.now + dt)  # (testbed.kernel: the same times, the same order)
                 self._physics_step(dt)
             self.physics_wall_s += time.perf_counter() - start
+
+    def _steps_in_one_call(self, dt: float) -> int:
+        """The explicit drive's steps until the next event is due, pymunk's own included, in one compiled call
+        (``chipmunk_compiled.steps``), the clock moved on as step by step; the steps made (0: none, where it
+        does not apply). pymunk's time in them is not told apart (``pymunk_wall_s`` leaves them out)."""
+        if not (self.steps_in_one_call and self.drive_model == "explicit" and chipmunk_compiled.enabled
+                and drive_compiled.use_for(len(self.robots)) and self._space_steps_directly()):
+            return 0
+        env = self.env
+        due, t, count = env.peek(), env.now, 0
+        while due > t + dt and count < STEPS_IN_ONE_CALL_MAX:
+            t += dt
+            count += 1
+        made = chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m, self.physics_steps,
+                                       count)
+        if made < count:  # a read found bodies it did not know: the clock to the steps made
+            t = env.now
+            for _ in range(made):
+                t += dt
+        if made:
+            env.advance_to(t)
+            self.physics_steps += made
+        return made
+
+    def _space_steps_directly(self) -> bool:
+        """Whether pymunk's ``Space.step`` would do nothing but Chipmunk's step: not threaded, nothing deferred
+        to after a step, no body added since the last (it checks their masses), and no collision callback but
+        the world's counters (a scenario's might schedule an event, which must end a run of steps). These are
+        pymunk's own attributes (its 7.x); where one is missing, the answer is no."""
+        space = self.space
+        try:
+            return not (space.threaded or space._add_later or space._remove_later or space._post_step_callbacks
+                        or space._bodies_to_check) and space.handlers_set == self._own_handlers
+        except AttributeError:
+            return False
 
     def _physics_step(self, dt: float) -> None:
         if self.drive_model == "explicit":

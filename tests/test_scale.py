@@ -12,7 +12,7 @@ from runs.cli import main
 from runs.scenarios.scale import SCALE, ScaleParams
 from runs.spec import RecordSpec, RunSpec
 from testbed import drive_compiled, raycast_compiled
-from testbed.arena import Arena
+from testbed.arena import ROBOT, WALL, Arena
 from testbed.placement import random_poses
 from testbed.platforms import EPUCK
 from testbed.world import World
@@ -417,6 +417,7 @@ def test_the_explicit_drives_read_drive_and_push_in_one_call_give_the_three_call
         monkeypatch.setattr(chipmunk_compiled, "step", counted)
         world, robots = crowded_world(n=20, seed=7)
         world = World(world.arena, 7, drive_model="explicit")
+        world.steps_in_one_call = False  # every step through step (steps: the test below)
         robots = [world.add_robot(EPUCK, r.pose) for r in robots]
         for i, r in enumerate(robots):
             r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
@@ -434,17 +435,24 @@ def test_the_explicit_drives_read_drive_and_push_in_one_call_give_the_three_call
     assert sum(r.counters.robot_collisions for r in robots) > 0
 
 
-def back_to_back_run(back_to_back: bool) -> list:
+def back_to_back_run(back_to_back: bool, drive: str = "joint", in_one_call: bool = True) -> list:
     """A crowded table's run with calls between physics steps and at a step's exact time, a command changed
-    mid-run, and runs split between steps and on them: what each call saw (time, step count, poses)."""
+    mid-run, and runs split between steps and on them: what each call saw (time, step count, poses, odometers,
+    contacts). The explicit drive's run adds a robot mid-run, and later a collision handler of its own."""
     world, robots = crowded_world(n=12, seed=4)
-    world.back_to_back = back_to_back
+    if drive != "joint":
+        world = World(world.arena, 4, drive_model=drive)
+        robots = [world.add_robot(EPUCK, r.pose) for r in robots]
+        world.at(0.7, lambda t: robots.append(world.add_robot(EPUCK, (0.05, 0.45, 0.0))))
+        world.at(1.5, lambda t: world.space.on_collision(ROBOT, WALL, begin=lambda *a: None))
+    world.back_to_back, world.steps_in_one_call = back_to_back, in_one_call
     for i, r in enumerate(robots):
         r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
     log = []
 
     def look(t_s: float) -> None:
-        log.append((t_s, world.physics_steps, world.poses().tobytes()))
+        log.append((t_s, world.physics_steps, world.poses().tobytes(), world.odometer_m.tobytes(),
+                    world.robot_contacts))
 
     def at_a_steps_time(t_s: float) -> None:  # a call due exactly when a step is, scheduled before that step
         step_s = 0.0
@@ -453,6 +461,11 @@ def back_to_back_run(back_to_back: bool) -> list:
         assert t_s + (step_s - t_s) == step_s
         world.env.timeout(step_s - t_s).callbacks.append(lambda _event: look(world.env.now))
 
+    for k in (75, 130):  # calls due at a step's exact time, scheduled from the start (inside runs of steps)
+        step_s = 0.0
+        for _ in range(k):
+            step_s += world.physics_dt_s
+        world.env.timeout(step_s).callbacks.append(lambda _event: look(world.env.now))
     world.every(0.137, look)
     world.at(0.3, lambda t: (robots[0].act(Action(wheels=(-2.0, 2.0))), look(t)))
     world.at(0.3 + 1e-9, look)
@@ -481,3 +494,27 @@ def test_physics_steps_back_to_back_give_the_runs_of_one_event_each(monkeypatch)
     assert len(advanced) > 100
     advanced.clear()
     assert back_to_back_run(False) == together and len(together) > 15 and not advanced
+
+
+def test_the_explicit_drives_steps_in_one_call_give_the_steps_one_by_one(monkeypatch):
+    """``World.steps_in_one_call`` (a run of explicit drive steps, Chipmunk's own included, in one compiled call:
+    ``chipmunk_compiled.steps``) against the same steps one by one, and against one event each: every call sees
+    the same time, step count, poses, odometers and contacts as bytes, across a robot added mid-run and a
+    collision handler a scenario adds (after which no step is called directly)."""
+    from testbed import chipmunk_compiled
+
+    made, steps = [], chipmunk_compiled.steps
+
+    def counted(bodies, arrays, dt_s, odometer, step_index, count):
+        made.append((step_index, count, steps(bodies, arrays, dt_s, odometer, step_index, count)))
+        return made[-1][2]
+
+    monkeypatch.setattr(chipmunk_compiled, "steps", counted)
+    together = back_to_back_run(True, "explicit")
+    assert sum(m for _, _, m in made) > 100 and all(m == count for _, count, m in made)
+    after_the_robot = [i for i, _, _ in made if 70 < i < 150]
+    assert after_the_robot and max(i for i, _, _ in made) < 150  # none once the scenario's handler is there
+    assert together[-1][4] > 0  # contacts, counted by the world's handlers inside the one call
+    made.clear()
+    assert back_to_back_run(True, "explicit", in_one_call=False) == together and not made
+    assert back_to_back_run(False, "explicit") == together and not made
