@@ -16,7 +16,8 @@ same floats (tested). Where the ids differ (a body added or removed) they
 stop and the table's own path runs. ``steps`` makes a run of such steps,
 each followed by Chipmunk's ``cpSpaceStep`` (called by its address, where
 the world found that pymunk's ``Space.step`` would do nothing more), one
-call: between a population's ticks nothing else happens.
+call: between a population's ticks nothing else happens, and the Python
+around each step cost more than the step.
 
 Chipmunk's ``cpSpaceEachBody`` and pymunk's iterators are C functions of
 pymunk's own extension; the kernel takes their addresses as integers and
@@ -151,7 +152,7 @@ def _explicit_steps(each_body: int, get: int, set_: int, space_step: int, count:
                     enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, traction_m_s2: np.ndarray,
                     traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray, dt: float, push: np.ndarray,
                     wheel_angle: np.ndarray, odometer: np.ndarray) -> int:
-    """Up to ``count`` times ``_explicit`` and Chipmunk's step; the steps made (fewer only where a read found
+    """Up to ``count`` times ``_explicit`` and Chipmunk's step; the steps made (fewer where a read found
     bodies it does not know). ``push``'s rows of bodies that are not robots stay zero, as ``_step`` never
     writes them."""
     for i in range(count):
@@ -245,14 +246,15 @@ def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index
     return True
 
 
-def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int) -> int:
-    """Up to ``count`` explicit drive steps, each ``step``'s and Chipmunk's own step, in one call; the steps made
-    (0 where it does not apply, as for ``step``). Chipmunk's step is called directly, not through pymunk's
+def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int) -> bool:
+    """``count`` explicit drive steps, each ``step``'s and Chipmunk's own step, in one call; False where it does
+    not apply, as for ``step`` (nothing was done). Chipmunk's step is called directly, not through pymunk's
     ``Space.step``: the caller checked that the space's wrapper would do nothing more (``World``'s
-    ``_space_steps_directly``). Collision callbacks run inside it as they do under ``Space.step``."""
+    ``_space_steps_directly``). Collision callbacks run inside it as they do under ``Space.step``; they must not
+    add or remove bodies (the world's only count), so only the first read can find bodies it does not know."""
     lent = bodies.lent()
     if lent is None or count <= 0:
-        return 0
+        return False
     if not _compiled:
         _compile()
     push = bodies.push_buffer()
@@ -264,8 +266,10 @@ def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_inde
                            lent.ints, bodies.id_array, state, bodies.rows, bodies.kernel_cols, centres, headings,
                            a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, a.traction_m_s2,
                            a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, a.wheel_angle_rad, odometer)
+    if made == 0:
+        bodies.moved()  # it read bodies in another order: the table's own read looks their rows up again
+        return False
     if made < count:
-        bodies.moved()
-    if made:
-        bodies.keep(state, centres, headings, step_index + made - 1)
-    return made
+        raise RuntimeError(f"the bodies changed after {made} of {count} steps made in one call")
+    bodies.keep(state, centres, headings, step_index + made - 1)
+    return True

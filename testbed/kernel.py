@@ -11,9 +11,9 @@ the clock set to its time (``advance_to``), as SimPy would set it. The times
 are the same floats (each the last plus the step, as a timeout computes
 them); an event due at the same time as a step stops the run of steps,
 because it was scheduled first and SimPy would run it first. For the
-explicit drive the whole run is one compiled call where pymunk's step
-wrapper would do nothing more (``World._steps_in_one_call``,
-``chipmunk_compiled.steps``).
+explicit drive the step the event brings and the run after it are one
+compiled call where pymunk's step wrapper would do nothing more
+(``World._steps_in_one_call``, ``chipmunk_compiled.steps``).
 """
 
 from __future__ import annotations

@@ -319,36 +319,36 @@ class World:
         while True:
             yield env.timeout(dt)
             start = time.perf_counter()
-            self._physics_step(dt)
+            if not self._steps_in_one_call(dt, due_now=True):
+                self._physics_step(dt)
             while self.back_to_back and env.peek() > env.now + dt:  # nothing is due before the next step
-                if self._steps_in_one_call(dt):
+                if self._steps_in_one_call(dt, due_now=False):
                     continue
                 env.advance_to(env.now + dt)  # (testbed.kernel: the same times, the same order)
                 self._physics_step(dt)
             self.physics_wall_s += time.perf_counter() - start
 
-    def _steps_in_one_call(self, dt: float) -> int:
-        """The explicit drive's steps until the next event is due, pymunk's own included, in one compiled call
-        (``chipmunk_compiled.steps``), the clock moved on as step by step; the steps made (0: none, where it
-        does not apply). pymunk's time in them is not told apart (``pymunk_wall_s`` leaves them out)."""
-        if not (self.steps_in_one_call and self.drive_model == "explicit" and chipmunk_compiled.enabled
-                and drive_compiled.use_for(len(self.robots)) and self._space_steps_directly()):
+    def _steps_in_one_call(self, dt: float, due_now: bool) -> int:
+        """The explicit drive's steps until the next event is due (``due_now``: the step due now first), pymunk's
+        own included, in one compiled call (``chipmunk_compiled.steps``), the clock moved on as step by step; the
+        steps made (0: none, where it does not apply). pymunk's time in them is not told apart
+        (``pymunk_wall_s`` leaves them out)."""
+        if not (self.steps_in_one_call and self.back_to_back and self.drive_model == "explicit"
+                and chipmunk_compiled.enabled and drive_compiled.use_for(len(self.robots))
+                and self._space_steps_directly()):
             return 0
         env = self.env
-        due, t, count = env.peek(), env.now, 0
+        due, t, count = env.peek(), env.now, int(due_now)
         while due > t + dt and count < STEPS_IN_ONE_CALL_MAX:
             t += dt
             count += 1
-        made = chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m, self.physics_steps,
-                                       count)
-        if made < count:  # a read found bodies it did not know: the clock to the steps made
-            t = env.now
-            for _ in range(made):
-                t += dt
-        if made:
+        if not chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m, self.physics_steps,
+                                       count):
+            return 0
+        if count > due_now:
             env.advance_to(t)
-            self.physics_steps += made
-        return made
+        self.physics_steps += count
+        return count
 
     def _space_steps_directly(self) -> bool:
         """Whether pymunk's ``Space.step`` would do nothing but Chipmunk's step: not threaded, nothing deferred

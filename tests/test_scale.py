@@ -511,7 +511,7 @@ def test_the_explicit_drives_steps_in_one_call_give_the_steps_one_by_one(monkeyp
 
     monkeypatch.setattr(chipmunk_compiled, "steps", counted)
     together = back_to_back_run(True, "explicit")
-    assert sum(m for _, _, m in made) > 100 and all(m == count for _, count, m in made)
+    assert sum(count for _, count, done in made if done) > 100
     after_the_robot = [i for i, _, _ in made if 70 < i < 150]
     assert after_the_robot and max(i for i, _, _ in made) < 150  # none once the scenario's handler is there
     assert together[-1][4] > 0  # contacts, counted by the world's handlers inside the one call
