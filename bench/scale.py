@@ -166,6 +166,7 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     random_walk.warm()
     if drive_compiled.use_for(n):
         drive_compiled.warm()
+        chipmunk_compiled.warm()
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
                                        table="range_table" not in undo,
                                        medium_kind="reference" if "array_medium" in undo else "array",
@@ -285,7 +286,7 @@ def main() -> None:
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000])
-    parser.add_argument("--duration", type=float, default=None, help="simulated s, radio off (default 2000/N, 1-20)")
+    parser.add_argument("--duration", type=float, default=None, help="simulated s, radio off (default 2000/N, 1-200)")
     parser.add_argument("--radio-duration", type=float, default=None,
                         help="simulated s, radio on (default 200000/N^2 s, 0.1-20)")
     parser.add_argument("--per-robot-max", type=int, default=1000, help="largest N for the per-robot reference run")
@@ -297,7 +298,7 @@ def main() -> None:
     print(f"{'N':>6} {'config':>18} {'rtf':>9} {'robot-s/s':>10} {'setup s':>8} {'peak MB':>8}  "
           "wall s per simulated s: physics / sensors / agents / radio+kernel")
     for n in args.robots:
-        duration = args.duration or min(20.0, max(1.0, 2000.0 / n))
+        duration = args.duration or min(200.0, max(1.0, 2000.0 / n))  # 10 robots: 0.3 s of wall time
         radio_duration = args.radio_duration or min(20.0, max(0.1, 200000.0 / n ** 2))
         configs = [("population", False, duration), ("population", True, radio_duration)]
         if n <= args.per_robot_max:
