@@ -22,9 +22,13 @@
    each sensor's compiled loop called on its own) gives that one's.
 2. The protocol of runs/experiments/lamp.toml (800 runs) through the batch
    runner with ``--jobs`` processes: ``--subset`` runs spread over the whole
-   grid (``subset / 8`` replicates of each combination and scheme),
-   extrapolated linearly to 800 runs (stated as extrapolated), or with
-   ``--full`` all 800, measured.
+   grid (``subset / 8`` replicates of each combination and scheme), then
+   twice as many: 800 runs extrapolated as the fixed cost the two imply
+   (the worker pool's start, the kernels' loading, the tail) plus the cost
+   per run the extra runs took (stated as extrapolated; the linear
+   extrapolation from the first subset, which charges the fixed cost
+   800 / subset times, printed beside), or with ``--full`` all 800,
+   measured.
 
 3. With ``--before REV``: the same protocol subset on a worktree of REV (an
    earlier commit: the code before an optimization), just after this tree's,
@@ -83,13 +87,30 @@ def median_run(repeat: int, tracker: str = "analytic",
     return runs[len(runs) // 2]
 
 
-def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float]:
-    """(runs, measured wall s, wall s for all 800 runs: measured with ``full``, else extrapolated)."""
-    replicates = 100 if full else max(1, subset // 8)
+def experiment_wall_s(replicates: int, jobs: int) -> tuple[int, float]:
+    """(runs, wall s) of the protocol with ``replicates`` replicates of each combination and scheme."""
     spec = load_experiment(ROOT / "runs/experiments/lamp.toml", [f"replicates={replicates}"])
     with tempfile.TemporaryDirectory() as tmp:
         summary = run_experiment(spec, Path(tmp) / "lamp", jobs=jobs, progress=False)
-    return summary.ran, summary.wall_s, summary.wall_s * 100 / replicates
+    return summary.ran, summary.wall_s
+
+
+def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float, float]:
+    """(runs, measured wall s, wall s for all 800 runs, the linear extrapolation): measured with ``full``;
+    else from two subsets, ``subset`` runs and twice as many, as a fixed cost (the worker pool's start, its
+    kernels' loading, the last runs' tail on fewer cores than jobs) paid once plus a cost per run, which the
+    second subset's extra runs measure. The linear extrapolation (the first subset's wall times 800 / subset,
+    what this script printed before) charges the fixed cost once per subset: 40 % of it at 8 runs here."""
+    if full:
+        ran, wall = experiment_wall_s(100, jobs)
+        return ran, wall, wall, wall
+    replicates = max(1, subset // 8)
+    ran, wall = experiment_wall_s(replicates, jobs)
+    more, wall_more = experiment_wall_s(2 * replicates, jobs)
+    linear = wall * 100 / replicates
+    if wall_more <= wall:  # the machine sped up between them: no cost per run to tell apart
+        return ran + more, wall_more, wall_more * 100 / (2 * replicates), linear
+    return ran + more, wall_more, wall + (wall_more - wall) * (100 - replicates) / replicates, linear
 
 
 def in_tree(tree: Path, body: str) -> dict:
@@ -114,8 +135,8 @@ def tree_protocol_s(tree: Path, subset: int, jobs: int) -> dict:
     """``protocol_wall_s`` on ``tree``, its kernels compiled first: a fresh worktree has no numba cache, and
     its workers would compile them inside the timed protocol (26 s for every kernel, measured here)."""
     in_tree(tree, "from runs.kernels import warm_all; warm_all(); print(json.dumps({}))")
-    return in_tree(tree, f"ran, w, total = bench.protocol_wall_s({subset}, False, {jobs}); "
-                         "print(json.dumps(dict(ran=ran, protocol_s=total)))")
+    return in_tree(tree, f"ran, w, total, linear = bench.protocol_wall_s({subset}, False, {jobs}); "
+                         "print(json.dumps(dict(ran=ran, protocol_s=total, linear_s=linear)))")
 
 
 def side_by_side(before: Path, rounds: int, repeat: int) -> list[tuple[dict, dict]]:
@@ -173,10 +194,14 @@ def main() -> None:
     print(f"one run, e-puck profile, each sensor's compiled loop called on its own (sensing_compiled off): rtf "
           f"{sim_s / wall_s:.0f}; one call / one each {rtf_a / (sim_s / wall_s):.2f}"
           + ("" if sim_s == sim_a else " (NOT the same run: the simulated times differ)"))
-    ran, wall, total = protocol_wall_s(args.subset, args.full, args.jobs)
+    ran, wall, total, linear = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
-    print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}; 800 runs {kind}: {total:.0f} s "
-          f"({total / 60:.1f} min)")
+    if args.full:
+        print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}, measured ({total / 60:.1f} min)")
+    else:
+        print(f"protocol: {ran} runs ({args.subset} and then {ran - args.subset}) with --jobs {args.jobs}, the "
+              f"second in {wall:.1f} s; 800 runs extrapolated (a fixed cost and one per run): {total:.0f} s "
+              f"({total / 60:.1f} min); linearly from the first subset: {linear:.0f} s")
     if args.before:
         with tempfile.TemporaryDirectory() as tmp:
             tree = Path(tmp) / "before"
@@ -187,8 +212,8 @@ def main() -> None:
             finally:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
         print(f"before ({args.before}): protocol 800 runs extrapolated from {old_protocol['ran']}: "
-              f"{old_protocol['protocol_s']:.0f} s, measured just after this tree's; after/before protocol wall "
-              f"{total / old_protocol['protocol_s']:.2f}")
+              f"{old_protocol['protocol_s']:.0f} s (linearly {old_protocol['linear_s']:.0f} s), measured just after "
+              f"this tree's; after/before protocol wall {total / old_protocol['protocol_s']:.2f}")
         for k, (new, old) in enumerate(rounds):
             print(f"  round {k + 1}, one run each, this tree then {args.before}: rtf {new['rtf']:.0f} vs "
                   f"{old['rtf']:.0f} (e-puck, {new['rtf'] / old['rtf']:.2f}), {new['rtf_generic']:.0f} vs "
