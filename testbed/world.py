@@ -345,8 +345,7 @@ class World:
         if not chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m, self.physics_steps,
                                        count):
             return 0
-        if count > due_now:
-            env.advance_to(t)
+        env.advance_to(t)  # (the time of the last step made: now, if it made only the step due now)
         self.physics_steps += count
         return count
 
