@@ -28,7 +28,11 @@
    per run the extra runs took (stated as extrapolated; the linear
    extrapolation from the first subset, which charges the fixed cost
    800 / subset times, printed beside), or with ``--full`` all 800,
-   measured.
+   measured. A subset's runs need not last as long in simulated time as
+   the protocol's (a run ends when its configurations form or time out);
+   the simulated seconds per run are printed so the two can be compared.
+   On 2026-12-17 the 800 runs measured 1,409 s where 8 and 16 runs had
+   extrapolated to about 900.
 
 3. With ``--before REV``: the same protocol subset on a worktree of REV (an
    earlier commit: the code before an optimization), just after this tree's,
@@ -87,30 +91,35 @@ def median_run(repeat: int, tracker: str = "analytic",
     return runs[len(runs) // 2]
 
 
-def experiment_wall_s(replicates: int, jobs: int) -> tuple[int, float]:
-    """(runs, wall s) of the protocol with ``replicates`` replicates of each combination and scheme."""
+def experiment_wall_s(replicates: int, jobs: int) -> tuple[int, float, float]:
+    """(runs, wall s, simulated s in all) of the protocol with ``replicates`` replicates of each combination
+    and scheme."""
     spec = load_experiment(ROOT / "runs/experiments/lamp.toml", [f"replicates={replicates}"])
     with tempfile.TemporaryDirectory() as tmp:
         summary = run_experiment(spec, Path(tmp) / "lamp", jobs=jobs, progress=False)
-    return summary.ran, summary.wall_s
+    return summary.ran, summary.wall_s, summary.sim_s
 
 
-def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float, float]:
-    """(runs, measured wall s, wall s for all 800 runs, the linear extrapolation): measured with ``full``;
-    else from two subsets, ``subset`` runs and twice as many, as a fixed cost (the worker pool's start, its
-    kernels' loading, the last runs' tail on fewer cores than jobs) paid once plus a cost per run, which the
-    second subset's extra runs measure. The linear extrapolation (the first subset's wall times 800 / subset,
-    what this script printed before) charges the fixed cost once per subset: 40 % of it at 8 runs here."""
+def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float, float, float]:
+    """(runs, measured wall s, wall s for all 800 runs, the linear extrapolation, simulated s per run of the
+    runs made): measured with ``full``; else from two subsets, ``subset`` runs and twice as many, as a fixed
+    cost (the worker pool's start, its kernels' loading, the last runs' tail on fewer cores than jobs) paid
+    once plus a cost per run, which the second subset's extra runs measure. The linear extrapolation (the
+    first subset's wall times 800 / subset, what this script printed before) charges the fixed cost once per
+    subset. Either assumes the subset's runs are as long in simulated time as the protocol's: a run lasts
+    until its configurations form or time out, and the first replicates' were shorter than the average (the
+    simulated seconds per run are printed to compare with ``--full``'s)."""
     if full:
-        ran, wall = experiment_wall_s(100, jobs)
-        return ran, wall, wall, wall
+        ran, wall, sim = experiment_wall_s(100, jobs)
+        return ran, wall, wall, wall, sim / ran
     replicates = max(1, subset // 8)
-    ran, wall = experiment_wall_s(replicates, jobs)
-    more, wall_more = experiment_wall_s(2 * replicates, jobs)
+    ran, wall, sim = experiment_wall_s(replicates, jobs)
+    more, wall_more, sim_more = experiment_wall_s(2 * replicates, jobs)
     linear = wall * 100 / replicates
     if wall_more <= wall:  # the machine sped up between them: no cost per run to tell apart
-        return ran + more, wall_more, wall_more * 100 / (2 * replicates), linear
-    return ran + more, wall_more, wall + (wall_more - wall) * (100 - replicates) / replicates, linear
+        return ran + more, wall_more, wall_more * 100 / (2 * replicates), linear, sim_more / more
+    return (ran + more, wall_more, wall + (wall_more - wall) * (100 - replicates) / replicates, linear,
+            sim_more / more)
 
 
 def in_tree(tree: Path, body: str) -> dict:
@@ -135,7 +144,7 @@ def tree_protocol_s(tree: Path, subset: int, jobs: int) -> dict:
     """``protocol_wall_s`` on ``tree``, its kernels compiled first: a fresh worktree has no numba cache, and
     its workers would compile them inside the timed protocol (26 s for every kernel, measured here)."""
     in_tree(tree, "from runs.kernels import warm_all; warm_all(); print(json.dumps({}))")
-    return in_tree(tree, f"ran, w, total, linear = bench.protocol_wall_s({subset}, False, {jobs}); "
+    return in_tree(tree, f"ran, w, total, linear, _ = bench.protocol_wall_s({subset}, False, {jobs}); "
                          "print(json.dumps(dict(ran=ran, protocol_s=total, linear_s=linear)))")
 
 
@@ -194,14 +203,16 @@ def main() -> None:
     print(f"one run, e-puck profile, each sensor's compiled loop called on its own (sensing_compiled off): rtf "
           f"{sim_s / wall_s:.0f}; one call / one each {rtf_a / (sim_s / wall_s):.2f}"
           + ("" if sim_s == sim_a else " (NOT the same run: the simulated times differ)"))
-    ran, wall, total, linear = protocol_wall_s(args.subset, args.full, args.jobs)
+    ran, wall, total, linear, sim_per_run = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
     if args.full:
-        print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}, measured ({total / 60:.1f} min)")
+        print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}, measured ({total / 60:.1f} min); "
+              f"{sim_per_run:.1f} s simulated per run")
     else:
         print(f"protocol: {ran} runs ({args.subset} and then {ran - args.subset}) with --jobs {args.jobs}, the "
-              f"second in {wall:.1f} s; 800 runs extrapolated (a fixed cost and one per run): {total:.0f} s "
-              f"({total / 60:.1f} min); linearly from the first subset: {linear:.0f} s")
+              f"second in {wall:.1f} s, {sim_per_run:.1f} s simulated per run; 800 runs extrapolated (a fixed "
+              f"cost and one per run, as long as these): {total:.0f} s ({total / 60:.1f} min); linearly from "
+              f"the first subset: {linear:.0f} s")
     if args.before:
         with tempfile.TemporaryDirectory() as tmp:
             tree = Path(tmp) / "before"
