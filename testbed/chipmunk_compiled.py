@@ -152,15 +152,16 @@ def _explicit_steps(each_body: int, get: int, set_: int, space_step: int, count:
                     enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, traction_m_s2: np.ndarray,
                     traction_rad_s2: np.ndarray, mass: np.ndarray, moment: np.ndarray, dt: float, push: np.ndarray,
                     wheel_angle: np.ndarray, odometer: np.ndarray) -> int:
-    """Up to ``count`` times ``_explicit`` and Chipmunk's step; the steps made (fewer where a read found
-    bodies it does not know). ``push``'s rows of bodies that are not robots stay zero, as ``_step`` never
-    writes them."""
+    """Up to ``count`` times ``_explicit`` and Chipmunk's step at address ``space_step`` (0: no step, pymunk's
+    ``Space.step`` follows); the steps made (fewer where a read found bodies it does not know). ``push``'s rows
+    of bodies that are not robots stay zero, as ``_step`` never writes them."""
     for i in range(count):
         if not _explicit(each_body, get, set_, space, get_data, get_floats, get_ints, set_data, set_floats, floats,
                          ints, ids, state, rows, cols, centres, headings, wheels, enabled, wheel_radius, axle,
                          traction_m_s2, traction_rad_s2, mass, moment, dt, push, wheel_angle, odometer):
             return i
-        _call_step(space_step, space, dt)
+        if space_step:
+            _call_step(space_step, space, dt)
     return count
 
 
@@ -226,6 +227,22 @@ def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index
     and push); ``arrays``: the drives' (``DriveTable.arrays``). False where it does not apply (no lent arrays,
     or the bodies changed): nothing was done, and the table's own path runs. ``step_index``: the physics steps
     made so far (the read is the state after them)."""
+    return _made(bodies, arrays, dt_s, odometer, step_index, 1, 0)
+
+
+def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int) -> bool:
+    """``count`` explicit drive steps, each ``step``'s and Chipmunk's own step, in one call; False where it does
+    not apply, as for ``step`` (nothing was done). Chipmunk's step is called directly, not through pymunk's
+    ``Space.step``: the caller checked that the space's wrapper would do nothing more (``World``'s
+    ``_space_steps_directly``). Collision callbacks run inside it as they do under ``Space.step``; they must not
+    add or remove bodies (the world's only count), so only the first read can find bodies it does not know."""
+    return count > 0 and _made(bodies, arrays, dt_s, odometer, step_index, count, SPACE_STEP)
+
+
+def _made(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int,
+          space_step: int) -> bool:
+    """``count`` steps of ``_explicit_steps``, each with Chipmunk's step at address ``space_step`` (0: none),
+    and the last read kept; False (nothing done) where the lent arrays do not fit or the ids differ."""
     lent = bodies.lent()
     if lent is None:
         return False
@@ -235,33 +252,7 @@ def step(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index
     pushed = bodies.lent_push()
     state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
     a = arrays
-    if not _explicit(EACH_BODY, GET, SET, bodies.space_address, lent.address, lent.float_count, lent.int_count,
-                     pushed.address, pushed.float_count, lent.floats, lent.ints, bodies.id_array, state, bodies.rows,
-                     bodies.kernel_cols, centres, headings, a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m,
-                     a.traction_m_s2, a.traction_rad_s2, a.mass_kg, a.moment_kg_m2, dt_s, push, a.wheel_angle_rad,
-                     odometer):
-        bodies.moved()  # it read bodies in another order: the table's own read looks their rows up again
-        return False
-    bodies.keep(state, centres, headings, step_index)
-    return True
-
-
-def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int) -> bool:
-    """``count`` explicit drive steps, each ``step``'s and Chipmunk's own step, in one call; False where it does
-    not apply, as for ``step`` (nothing was done). Chipmunk's step is called directly, not through pymunk's
-    ``Space.step``: the caller checked that the space's wrapper would do nothing more (``World``'s
-    ``_space_steps_directly``). Collision callbacks run inside it as they do under ``Space.step``; they must not
-    add or remove bodies (the world's only count), so only the first read can find bodies it does not know."""
-    lent = bodies.lent()
-    if lent is None or count <= 0:
-        return False
-    if not _compiled:
-        _compile()
-    push = bodies.push_buffer()
-    pushed = bodies.lent_push()
-    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
-    a = arrays
-    made = _explicit_steps(EACH_BODY, GET, SET, SPACE_STEP, count, bodies.space_address, lent.address,
+    made = _explicit_steps(EACH_BODY, GET, SET, space_step, count, bodies.space_address, lent.address,
                            lent.float_count, lent.int_count, pushed.address, pushed.float_count, lent.floats,
                            lent.ints, bodies.id_array, state, bodies.rows, bodies.kernel_cols, centres, headings,
                            a.wheels_rad_s, a.enabled, a.wheel_radius_m, a.axle_m, a.traction_m_s2,
