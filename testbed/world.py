@@ -120,7 +120,7 @@ class World:
         self.space.on_collision(ROBOT, ROBOT, begin=self._robot_robot)
         self.space.on_collision(ROBOT, WALL, begin=self._robot_other("wall_collisions"))
         self.space.on_collision(ROBOT, MOVABLE, begin=self._robot_other("object_collisions"))
-        self._own_handlers = self.space.handlers_set
+        self._handlers_set_by_world = self.space.handlers_set
         """The collision callbacks the world set (counters only): with no others set since, Chipmunk's step may
         be called directly (``_space_steps_directly``)."""
         self.env.process(self._physics())
@@ -357,7 +357,7 @@ class World:
         space = self.space
         try:
             return not (space.threaded or space._add_later or space._remove_later or space._post_step_callbacks
-                        or space._bodies_to_check) and space.handlers_set == self._own_handlers
+                        or space._bodies_to_check) and space.handlers_set == self._handlers_set_by_world
         except AttributeError:
             return False
 
