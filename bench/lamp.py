@@ -113,13 +113,13 @@ def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, flo
         ran, wall, sim = experiment_wall_s(100, jobs)
         return ran, wall, wall, wall, sim / ran
     replicates = max(1, subset // 8)
-    ran, wall, sim = experiment_wall_s(replicates, jobs)
+    ran, wall, _ = experiment_wall_s(replicates, jobs)
     more, wall_more, sim_more = experiment_wall_s(2 * replicates, jobs)
-    linear = wall * 100 / replicates
-    if wall_more <= wall:  # the machine sped up between them: no cost per run to tell apart
-        return ran + more, wall_more, wall_more * 100 / (2 * replicates), linear, sim_more / more
-    return (ran + more, wall_more, wall + (wall_more - wall) * (100 - replicates) / replicates, linear,
-            sim_more / more)
+    if wall_more > wall:  # a fixed cost, and (wall_more - wall) for each replicate more
+        total = wall + (wall_more - wall) * (100 - replicates) / replicates
+    else:  # the machine sped up between them: no cost per run to tell apart
+        total = wall_more * 100 / (2 * replicates)
+    return ran + more, wall_more, total, wall * 100 / replicates, sim_more / more
 
 
 def in_tree(tree: Path, body: str) -> dict:
