@@ -85,7 +85,7 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirna
 
 from agents import random_walk  # noqa: E402
 from agents.random_walk import RandomWalkPopulation  # noqa: E402
-from radio import air_compiled, links_compiled, medium, range_query_compiled  # noqa: E402
+from radio import air_compiled, links_compiled, mac_compiled, medium, range_query_compiled  # noqa: E402
 from radio.config import RadioConfig  # noqa: E402
 from radio.network import RadioNetwork  # noqa: E402
 from runs.scenarios.scale import SCALE, ScaleParams  # noqa: E402
@@ -109,14 +109,15 @@ FIELD_TX_POWER_DBM = -25.0
 
 
 def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "explicit", table: bool = True,
-          medium_kind: str = "array", field: bool = False, grid: bool = True, air_near: bool = True):
+          medium_kind: str = "array", field: bool = False, grid: bool = True, air_near: bool = True,
+          mac_loop: str = "compiled"):
     config = RadioConfig(tx_power_dbm=FIELD_TX_POWER_DBM) if field else RadioConfig()
     density = {"density_per_m2": FIELD_DENSITY_PER_M2} if field else {}
     p = ScaleParams(robots=n, interface=interface, radio=config if radio else None, drive=drive, **density)
     world = World(SCALE.arena(p), seed, drive_model=drive)
     network = None
     if radio:
-        network = RadioNetwork(world.env, p.radio, world.streams.get, medium=medium_kind)
+        network = RadioNetwork(world.env, p.radio, world.streams.get, medium=medium_kind, mac_loop=mac_loop)
         world.attach_radio(network, p.radio.antenna_height_m)
         if not table:  # undo: every position by its own callable
             network.medium.use_position_table(None)
@@ -138,7 +139,7 @@ def build(n: int, interface: str, radio: bool, seed: int = 1, drive: str = "expl
 
 
 UNDO = ("array_medium", "range_table", "explicit_drive", "cell_grid", "air_near", "compiled", "compiled_range",
-        "compiled_air", "compiled_sensing", "compiled_links")
+        "compiled_air", "compiled_sensing", "compiled_links", "compiled_mac")
 """Optimizations a configuration can undo, to measure each against what it replaced."""
 
 
@@ -156,7 +157,7 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     range_query_compiled.enabled = "compiled_range" not in undo
     air_compiled.enabled = "compiled_air" not in undo
     links_compiled.enabled = "compiled_links" not in undo
-    for kernel in (range_query_compiled, air_compiled, links_compiled):
+    for kernel in (range_query_compiled, air_compiled, links_compiled, mac_compiled):
         if radio and kernel.enabled:
             kernel.warm()
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
@@ -170,7 +171,8 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     world, population, network = build(n, interface, radio, drive="joint" if "explicit_drive" in undo else "explicit",
                                        table="range_table" not in undo,
                                        medium_kind="reference" if "array_medium" in undo else "array",
-                                       field=field, grid="cell_grid" not in undo, air_near="air_near" not in undo)
+                                       field=field, grid="cell_grid" not in undo, air_near="air_near" not in undo,
+                                       mac_loop="processes" if "compiled_mac" in undo else "compiled")
     setup = time.perf_counter() - start
     if warm_s:
         world.run(warm_s)
@@ -224,13 +226,13 @@ def alternating(world: World, t_s: float, switches: tuple[tuple[str, object], ..
     return out
 
 
-def warmed(n: int, radio: bool, field: bool, t_s: float) -> tuple[World, object]:
+def warmed(n: int, radio: bool, field: bool, t_s: float, mac_loop: str = "compiled") -> tuple[World, object]:
     """A population world run for ``t_s`` (the field's first 1.2 s draw its links), every kernel loaded, and
     its population."""
     from runs.kernels import warm_all
 
     warm_all()
-    world, population, _ = build(n, "population", radio, field=field)
+    world, population, _ = build(n, "population", radio, field=field, mac_loop=mac_loop)
     world.run(t_s)
     return world, population
 
@@ -346,9 +348,9 @@ def main() -> None:
                       f"ratio {off / on:.2f}")
     n_radio = min(args.robots, key=lambda n: abs(n - 1000))
     d_radio = 1.0 if n_radio >= 1000 else 5.0
-    on = subprocess_one(n_radio, "population", True, d_radio)
+    on = subprocess_one(n_radio, "population", True, d_radio, ("compiled_mac",))  # (the medium's own rows)
     for undo in ("array_medium", "range_table"):
-        off = subprocess_one(n_radio, "population", True, d_radio, (undo,))
+        off = subprocess_one(n_radio, "population", True, d_radio, (undo, "compiled_mac"))
         print(f"  N={n_radio:>5} radio run ({d_radio:g} s): rtf {on['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
               f"ratio {on['rtf'] / off['rtf']:.2f}")
     big_n = max(args.robots)
@@ -373,17 +375,28 @@ def main() -> None:
     # second's link draws differ between the grid (links kept within range plus a margin) and the scan.
     steady = subprocess_one(args.field, "population", True, 1.0, field=True, warm_s=1.2)
     print(f"  field, steady state (1 s after 1.2 s, once every sender has drawn its links): rtf {steady['rtf']:.3f}")
+    processes = subprocess_one(args.field, "population", True, 1.0, ("compiled_mac",), field=True, warm_s=1.2)
+    print(f"  field, steady state: rtf {steady['rtf']:.3f}, without compiled_mac (a SimPy process per MAC) "
+          f"{processes['rtf']:.3f}, ratio {steady['rtf'] / processes['rtf']:.2f}")
+    first = subprocess_one(args.field, "population", True, args.field_duration, ("compiled_mac",), field=True)
+    print(f"  field, from the start: rtf {field['rtf']:.3f}, without compiled_mac {first['rtf']:.3f}, "
+          f"ratio {field['rtf'] / first['rtf']:.2f}")
+    # The medium's own optimizations, each against the processes' steady state (the compiled loop needs them)
     for undo in ("cell_grid", "compiled_air", "compiled_range"):
-        off = subprocess_one(args.field, "population", True, 1.0, (undo,), field=True, warm_s=1.2)
-        print(f"  field, steady state: rtf {steady['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
-              f"ratio {steady['rtf'] / off['rtf']:.2f}")
+        off = subprocess_one(args.field, "population", True, 1.0, (undo, "compiled_mac"), field=True, warm_s=1.2)
+        print(f"  field, steady state, processes: rtf {processes['rtf']:.3f}, without {undo} {off['rtf']:.3f}, "
+              f"ratio {processes['rtf'] / off['rtf']:.2f}")
     slots = 12
-    for name, on, off in alternating(warmed(args.field, True, True, 1.2)[0], 1.2, (("one_call", air_compiled),), slots):
-        print(f"  field, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s on, "
-              f"{off:.2f} s off, ratio {off / on:.2f}")
+    for name, on, off in alternating(warmed(args.field, True, True, 1.2, "processes")[0], 1.2,
+                                     (("one_call", air_compiled),), slots):
+        print(f"  field, processes, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s "
+              f"on, {off:.2f} s off, ratio {off / on:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)
     print(f"saturated table: {args.table} robots, radio on, 2 s: rtf {table['rtf']:.3f}, "
           f"{table['receivers_per_frame']:.0f} receivers per beacon")
+    off = subprocess_one(args.table, "population", True, 2.0, ("compiled_mac",))
+    print(f"  saturated table: rtf {table['rtf']:.3f}, without compiled_mac (a SimPy process per MAC) "
+          f"{off['rtf']:.3f}, ratio {table['rtf'] / off['rtf']:.2f}")
     off = subprocess_one(args.table, "population", True, 2.0, ("compiled_links",))
     print(f"  saturated table: rtf {table['rtf']:.3f}, without compiled_links (each sender's first draw of its "
           f"links in numpy) {off['rtf']:.3f}, ratio {table['rtf'] / off['rtf']:.2f}")

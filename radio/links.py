@@ -125,10 +125,15 @@ class Shadowing:
     def links_db(self, source: int, receivers: list[int] | np.ndarray) -> np.ndarray:
         """``link_db(source, r)`` for every receiver r, drawn in one batch (nothing is kept: at 10,000
         nodes there are 50 million links)."""
+        return self.links_between_db(np.full(len(receivers), source, np.int64), receivers)
+
+    def links_between_db(self, sources: np.ndarray, receivers: list[int] | np.ndarray) -> np.ndarray:
+        """``link_db(sources[i], receivers[i])`` for every i, in one batch (each value depends on its link's
+        two ends only, so any batch gives the same values)."""
         if not self.sigma_db:
             return np.zeros(len(receivers))
-        r = np.asarray(receivers, np.int64)
-        a, b = (np.minimum(r, source), np.maximum(r, source)) if self.symmetric else (np.full(len(r), source), r)
+        r, s = np.asarray(receivers, np.int64), np.asarray(sources, np.int64)
+        a, b = (np.minimum(r, s), np.maximum(r, s)) if self.symmetric else (s, r)
         return self.sigma_db * self._keyed.normals(1, a, b)
 
     def board_db(self, node: int) -> float:

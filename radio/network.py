@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import simpy
 
+from radio import mac_compiled
 from radio.config import RadioConfig
 from radio.links import Shadowing
 from radio.mac import BROADCAST, Mac
@@ -22,6 +23,15 @@ from radio.medium import Frame, Medium
 from radio.reference_medium import ReferenceMedium
 
 MEDIUMS = {"array": Medium, "reference": ReferenceMedium}
+
+BULK_FATES = ("busy", "collision", "noise", "received", "host_drop")
+"""The fates the network counts in bulk, by receiver (``NodeCounters.bulk``)."""
+
+MAC_LOOPS = ("processes", "compiled")
+"""``processes``: a SimPy process per node (``radio.mac``); ``compiled``: every node's MAC and the medium in one
+numba event loop (``radio.mac_compiled``: the same fates, copies and draws, broadcasts only; a unicast ``send``
+is an error) where the medium's compiled kernels run and nothing is logged, without board offsets or fading
+(elsewhere the processes run)."""
 
 MESSAGE_COLUMNS = ("t_s", "frame", "attempt", "kind", "source", "destination", "receiver", "payload_bytes",
                    "fate", "rssi_dbm", "sinr_db")
@@ -58,9 +68,12 @@ class NodeCounters:
 
 class RadioNetwork:
     def __init__(self, env: simpy.Environment, config: RadioConfig, stream: Callable[[str], np.random.Generator],
-                 record: bool = False, medium: str = "array") -> None:
+                 record: bool = False, medium: str = "array", mac_loop: str = "processes") -> None:
         """``stream(name)`` returns the named random generator (the kernel's ``Streams.get``); ``medium``:
-        ``array`` (``radio.medium.Medium``) or ``reference`` (the same model receiver by receiver)."""
+        ``array`` (``radio.medium.Medium``) or ``reference`` (the same model receiver by receiver);
+        ``mac_loop``: how the MACs run, not what they model (``MAC_LOOPS``)."""
+        if mac_loop not in MAC_LOOPS:
+            raise ValueError(f"mac_loop must be one of {', '.join(MAC_LOOPS)}; got {mac_loop!r}")
         self.env, self.config, self.stream = env, config, stream
         link_seed = int(stream("radio/shadowing").integers(0, 2**63))
         self.shadowing = Shadowing(link_seed, config.shadowing_sigma_db, config.shadowing_symmetric,
@@ -68,8 +81,10 @@ class RadioNetwork:
         self.medium = MEDIUMS[medium](env, config, self.shadowing, stream("radio/errors"), stream("radio/fading"),
                                       self._on_medium_fate, self._on_frame, self._on_medium_fates, self._on_frames)
         self.medium.ordered = record  # every fate logged, in order; else counted in bulk
-        self._bulk: dict[str, np.ndarray] = {fate: np.zeros(8, np.int64)
-                                             for fate in ("busy", "collision", "noise", "received", "host_drop")}
+        self._bulk_counts = np.zeros((len(BULK_FATES), 8), np.int64)
+        """The counts of ``_bulk``, a row per fate (``BULK_FATES``), a column per medium row: the compiled MAC
+        loop adds its losses here."""
+        self._bulk: dict[str, np.ndarray] = dict(zip(BULK_FATES, self._bulk_counts, strict=True))
         self._host_rows: tuple[np.ndarray, np.ndarray, bool] | None = None
 
         self.host = stream("radio/host")
@@ -91,6 +106,11 @@ class RadioNetwork:
         self._frame_ids = 0
         self._seq: Counter = Counter()
         self.enabled: dict[int, bool] = {}
+        self.loop: mac_compiled.CompiledMacs | None = None
+        """Every node's MAC in one compiled event loop (``mac_loop="compiled"``, where ``mac_compiled.applies``);
+        None: a SimPy process per node (``macs``)."""
+        if mac_loop == "compiled" and mac_compiled.applies(self):
+            self.loop = mac_compiled.CompiledMacs(self)
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]] | tuple[float, float, float],
                  config: RadioConfig | None = None, in_table: bool = False) -> None:
@@ -101,14 +121,17 @@ class RadioNetwork:
         self.medium.add_node(node_id, where, cfg.tx_power_dbm, in_table, cfg.tx_gain_db, cfg.rx_gain_db)
         self.node_config[node_id] = cfg
         row = self.medium.row_of[node_id]
-        if row >= len(self._bulk["busy"]):
-            for fate, counts in self._bulk.items():
-                self._bulk[fate] = np.concatenate([counts, np.zeros_like(counts)])
+        if row >= self._bulk_counts.shape[1]:
+            self._bulk_counts = np.concatenate([self._bulk_counts, np.zeros_like(self._bulk_counts)], axis=1)
+            self._bulk.update(zip(BULK_FATES, self._bulk_counts, strict=True))
         self.counters[node_id] = NodeCounters(row=row, bulk=self._bulk)
         self._host_rows = None
         self.enabled[node_id] = True
-        self.macs[node_id] = Mac(self.env, self.medium, node_id, cfg, self.stream(f"radio/backoff/{node_id}"),
-                                 self._on_sender_fate)
+        backoff = self.stream(f"radio/backoff/{node_id}")
+        if self.loop is not None:
+            self.loop.add_node(backoff)
+            return
+        self.macs[node_id] = Mac(self.env, self.medium, node_id, cfg, backoff, self._on_sender_fate)
 
     def use_position_table(self, table: Callable[[], np.ndarray]) -> None:
         """``table()``: an (N, 3) array whose row i is node i's position now (``Medium.use_position_table``)."""
@@ -119,7 +142,10 @@ class RadioNetwork:
         self.enabled[node_id] = enabled
         self._host_rows = None
         if not enabled:
-            self.macs[node_id].queue.clear()
+            if self.loop is not None:
+                self.loop.clear(node_id)
+            else:
+                self.macs[node_id].queue.clear()
 
     def payload_limit_bytes(self, node_id: int) -> int:
         """The largest payload ``send`` takes from ``node_id`` (a larger one raises ``PayloadTooLarge``)."""
@@ -133,6 +159,9 @@ class RadioNetwork:
         if size > cfg.payload_limit_bytes:
             raise PayloadTooLarge(f"payload of {size} bytes from node {source} exceeds the radio's limit of "
                                   f"{cfg.payload_limit_bytes} bytes (radio.payload_limit_bytes)")
+        if self.loop is not None and destination != BROADCAST:
+            raise ValueError(f"node {source} sent a unicast frame, but mac_loop = 'compiled' sends broadcasts only; "
+                             "use mac_loop = 'processes' for unicast (ACKs and retries)")
         if not self.enabled[source]:
             return
         self._seq[source] += 1
@@ -141,6 +170,10 @@ class RadioNetwork:
         self.counters[source].sent += 1
         if cfg.tx_host_drop_prob and self.host.random() < cfg.tx_host_drop_prob:
             self._on_sender_fate(f, -1, "host_drop")
+            return
+        if self.loop is not None:
+            if not self.loop.enqueue(f):
+                self._on_sender_fate(f, -1, "host_drop")
             return
         self.macs[source].enqueue(f)
 
@@ -175,9 +208,11 @@ class RadioNetwork:
         if frame.kind == "data":
             self._bulk[fate][rows] += 1
 
-    def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: np.ndarray, sinr_db: np.ndarray) -> None:
-        """``frame`` arrived intact at many receivers (medium rows, in order): ``_on_frame`` for each, in bulk
-        for a broadcast data frame (the medium calls this only while nothing is logged)."""
+    def _on_frames(self, frame: Frame, rows: np.ndarray, rssi_dbm: np.ndarray, sinr_db: np.ndarray,
+                   t_s: float | None = None) -> None:
+        """``frame`` arrived intact at many receivers (medium rows, in order) at ``t_s`` (None: now):
+        ``_on_frame`` for each, in bulk for a broadcast data frame (the medium calls this only while nothing
+        is logged)."""
         if frame.kind != "data" or frame.destination != BROADCAST:
             ids = self.medium.node_ids()[rows].tolist()
             for receiver, rssi, sinr in zip(ids, rssi_dbm.tolist(), sinr_db.tolist(), strict=True):
@@ -202,7 +237,8 @@ class RadioNetwork:
             if not delivered.any():
                 return
             rows, rssi_dbm = rows[delivered], rssi_dbm[delivered]  # the copies handed to hosts, in order
-        on_receive, now = self.on_receive, self.env.now  # whoever set it last: always through it
+        on_receive = self.on_receive  # whoever set it last: always through it
+        now = self.env.now if t_s is None else t_s
         listeners = self.receive_listeners
         nodes = self.medium.node_ids()[rows]
         if self.bulk_receiver is not None and self.bulk_receiver[0] == on_receive:

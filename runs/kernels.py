@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 from agents import random_walk
-from radio import air_compiled, links_compiled, range_query_compiled
+from radio import air_compiled, links_compiled, mac_compiled, range_query_compiled
 from testbed import (
     chipmunk_compiled,
     drive_compiled,
@@ -25,7 +25,7 @@ from testbed import (
 
 KERNELS = (segment_query_compiled, proximity_compiled, floor_compiled, sensing_compiled, encoders_compiled,
            raycast_compiled, population_sensing_compiled, drive_compiled, range_query_compiled, air_compiled,
-           links_compiled, random_walk, chipmunk_compiled)
+           links_compiled, mac_compiled, random_walk, chipmunk_compiled)
 
 
 def warm_all() -> float:

@@ -66,10 +66,11 @@ class Scenario(Protocol):
     def run(self, run: Any) -> RunResult: ...
 
 
-def attach_radio(world: Any, config: RadioConfig, record: bool = False) -> RadioNetwork:
+def attach_radio(world: Any, config: RadioConfig, record: bool = False, mac_loop: str = "processes") -> RadioNetwork:
     """A radio network (``radio.network.RadioNetwork``) for ``world``, every robot on it at the config's
-    antenna height: the one way scenarios wire a radio (ns-3's helper). ``record``: log every frame's fate."""
-    network = RadioNetwork(world.env, config, world.streams.get, record=record)
+    antenna height: the one way scenarios wire a radio (ns-3's helper). ``record``: log every frame's fate;
+    ``mac_loop``: how the MACs run (``radio.network.MAC_LOOPS``)."""
+    network = RadioNetwork(world.env, config, world.streams.get, record=record, mac_loop=mac_loop)
     world.attach_radio(network, config.antenna_height_m)
     return network
 

@@ -43,6 +43,10 @@ class ScaleParams(Strict):
     """``population``: every robot ticked in one numpy call; ``per_robot``: one agent object per robot."""
     radio: RadioConfig | None = RadioConfig()
     """None: no radio (then no beacons are sent)."""
+    mac_loop: Literal["processes", "compiled"] = "compiled"
+    """How the radio's MACs run, not what they model (``radio.network.MAC_LOOPS``): ``compiled``, every MAC and
+    the medium in one numba event loop (the same results as a SimPy process per MAC, tested; the processes run
+    where it does not apply, as when messages are recorded)."""
     beacon_period_s: float = Field(1.0, gt=0)
     """How often each robot broadcasts a beacon."""
     speed_fraction: float = Field(0.5, gt=0, le=1)
@@ -104,7 +108,7 @@ class ScaleScenario:
                       physics_iterations=p.physics_iterations, drive_model=p.drive)
         network = None
         if p.radio is not None:
-            network = attach_radio(world, p.radio, run.record.messages)
+            network = attach_radio(world, p.radio, run.record.messages, p.mac_loop)
         poses = random_poses(p.robots, (0.0, 0.0, *arena.area_m), EPUCK.radius_m, world.streams.get("placement"))
         robots = [world.add_robot(EPUCK, pose) for pose in poses]
         params = {"speed_fraction": p.speed_fraction, "tumble_rate_hz": p.tumble_rate_hz,
