@@ -516,6 +516,7 @@ class CompiledMacs:
         self.copy_sinr, self.out_counts = np.zeros(COPIES_MAX), np.zeros(2, np.int64)
         self.totals = np.zeros(3, np.int64)
         self._zeros_db = np.zeros(0)
+        self._arrays: tuple[Events, MacArrays, AirArrays] | None = None
         self.on_air[2] = self.medium._next_tx
 
     # --- nodes -------------------------------------------------------------------------------------
@@ -574,6 +575,7 @@ class CompiledMacs:
             tx_rows[:, :self.tx_rows.shape[1]] = self.tx_rows
             self.tx_rows = tx_rows
         self._nodes = n
+        self._arrays = None
 
     def clear(self, node: int) -> None:
         """Empty ``node``'s queue (``set_enabled``: a switched-off node's queue is flushed)."""
@@ -591,7 +593,8 @@ class CompiledMacs:
         wake = self.phase[row] == IDLE
         e = next(self.env._eid) if wake else 0  # SimPy's id for the wake, as ``succeed`` would take it
         entry = np.array([frame.frame_id, frame.psdu, phy.airtime_s(frame.psdu)], float)
-        if not _enqueue(row, self.env.now, e, wake, entry, self._events(), self._mac()):
+        events, mac, _ = self._kept_arrays()
+        if not _enqueue(row, self.env.now, e, wake, entry, events, mac):
             return False
         self.frames[frame.frame_id] = frame
         self._arm()
@@ -627,7 +630,7 @@ class CompiledMacs:
         out = HandOver(self.records, self.record_t, self.copies, self.copy_rssi, self.copy_sinr, self.out_counts)
         while True:
             reach = self._reach(where)
-            status, row = _run(*limit, run_e, self._events(), self._mac(), self._air(), reach, out)
+            status, row = _run(*limit, run_e, *self._kept_arrays(), reach, out)
             if status == DONE:
                 break
             if status == NEED_LINKS:
@@ -658,6 +661,13 @@ class CompiledMacs:
         return Reach(where, ids, use_grid, *cells, self.cutoff_m, self.tx_dbm, gains, any_gain,
                      10 * c.path_loss_exponent, c.reference_loss_db, c.reference_distance_m, medium.cutoff_mw,
                      self.link_rows, self.link_db, self.link_n, not self.network.shadowing.sigma_db, self._zeros_db)
+
+    def _kept_arrays(self) -> tuple[Events, MacArrays, AirArrays]:
+        """The loop's arrays as its kernels take them, made again after they change (a node added, the on-air
+        matrix grown): a run or a frame queued made them again each time at a cost of microseconds."""
+        if self._arrays is None:
+            self._arrays = (self._events(), self._mac(), self._air())
+        return self._arrays
 
     def _events(self) -> Events:
         return Events(self.heap, self.counts, self.ev_t, self.ev_e, self.ev_s)
@@ -724,6 +734,7 @@ class CompiledMacs:
         new = np.arange(slots - 1, old.shape[1] - 1, -1, dtype=np.int64)  # the lowest slot taken first
         stack[free:free + len(new)] = new
         self.free_slots, self.on_air[1] = stack, free + len(new)
+        self._arrays = None
 
     def _hand_over(self) -> None:
         """What the run produced, to the network in order: each frame's intact copies (with its own end time)
