@@ -85,17 +85,43 @@ def _log_success(sinr: float, bits: float, coefficients: np.ndarray, rates: np.n
     return bits * math.log1p(-ber)
 
 
-def _signals_mw(row: int, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray, without: int) -> float:
-    """The signals heard at ``row`` from the transmissions in ``slots``, summed in start order, but for
-    transmission ``without`` (-1: none)."""
+def _signals_mw(row: int, heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray, without: int) -> float:
+    """The signals heard at ``row`` (its list of the transmissions on the air that reach it, in start order),
+    summed in that order, but for transmission ``without`` (-1: none)."""
     signals = 0.0
-    for q in range(len(slots)):
-        if tx_ids[q] != without:
-            signals += air_mw[row, slots[q]]
+    for q in range(heard_n[row]):
+        if heard_tx[row, q] != without:
+            signals += heard_mw[row, q]
     return signals
 
 
-def _close(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+def _hear(rows: np.ndarray, p_mw: np.ndarray, tx_id: int, heard_n: np.ndarray, heard_tx: np.ndarray,
+          heard_mw: np.ndarray) -> None:
+    """Transmission ``tx_id`` joins the lists of ``rows`` (the last on the air: the lists stay in start
+    order). The medium has made room (``Medium._room_to_hear``)."""
+    for k in range(len(rows)):
+        row = rows[k]
+        n = heard_n[row]
+        heard_tx[row, n], heard_mw[row, n] = tx_id, p_mw[k]
+        heard_n[row] = n + 1
+
+
+def _unhear(rows: np.ndarray, tx_id: int, heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray) -> None:
+    """Transmission ``tx_id`` leaves the lists of ``rows``, the others closing up in order."""
+    for k in range(len(rows)):
+        row = rows[k]
+        n = heard_n[row]
+        q = 0
+        while q < n and heard_tx[row, q] != tx_id:
+            q += 1
+        if q == n:
+            continue
+        for j in range(q, n - 1):
+            heard_tx[row, j], heard_mw[row, j] = heard_tx[row, j + 1], heard_mw[row, j + 1]
+        heard_n[row] = n - 1
+
+
+def _close(rows: np.ndarray, now: float, heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray,
            locked_tx: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
            interfered: np.ndarray, min_sinr: np.ndarray, log_success: np.ndarray, noise_mw: float,
            floor_mw: float, preamble_s: float, bit_s: float, coefficients: np.ndarray, rates: np.ndarray,
@@ -107,7 +133,7 @@ def _close(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, 
             continue
         start = max(last_s[row], start_s[row] + preamble_s)
         if now > start:
-            signals = _signals_mw(row, slots, tx_ids, air_mw, mine)
+            signals = _signals_mw(row, heard_n, heard_tx, heard_mw, mine)
             if signals > floor_mw:
                 interfered[row] = True
             sinr = power_mw[row] / (noise_mw + signals)
@@ -116,7 +142,7 @@ def _close(rows: np.ndarray, now: float, slots: np.ndarray, tx_ids: np.ndarray, 
         last_s[row] = max(last_s[row], now)
 
 
-def _start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+def _start(rows: np.ndarray, p_mw: np.ndarray, heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray,
            transmitting: np.ndarray, locked_tx: np.ndarray, locked_power_mw: np.ndarray, noise_mw: float,
            floor_mw: float, capture: bool, capture_db: float, sync_db: float) -> tuple:
     n = len(rows)
@@ -125,7 +151,7 @@ def _start(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.nda
     take, lock = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
     for k in range(n):
         row = rows[k]
-        signals = _signals_mw(row, slots, tx_ids, air_mw, -1)
+        signals = _signals_mw(row, heard_n, heard_tx, heard_mw, -1)
         interference[k] = signals
         sinr_db[k] = 10 * math.log10(p_mw[k] / (noise_mw + signals))
         sending = transmitting[row]
@@ -230,16 +256,16 @@ def _grouped(rows: np.ndarray, codes: np.ndarray, groups: int) -> tuple:
     return out, bounds[1:]
 
 
-def _begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+def _begin(rows: np.ndarray, p_mw: np.ndarray, heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray,
            transmitting: np.ndarray, locked_tx: np.ndarray, power_mw: np.ndarray, last_s: np.ndarray,
            start_s: np.ndarray, psdus: np.ndarray, log_success: np.ndarray, interfered: np.ndarray,
            min_sinr: np.ndarray, tx_id: int, now: float, psdu: int, noise_mw: float, floor_mw: float, capture: bool,
            capture_db: float, sync_db: float, preamble_s: float, bit_s: float, coefficients: np.ndarray,
            rates: np.ndarray, zero_sinr: float) -> tuple:
-    _close(rows, now, slots, tx_ids, air_mw, locked_tx, last_s, start_s, power_mw, interfered, min_sinr,
+    _close(rows, now, heard_n, heard_tx, heard_mw, locked_tx, last_s, start_s, power_mw, interfered, min_sinr,
            log_success, noise_mw, floor_mw, preamble_s, bit_s, coefficients, rates, zero_sinr)
     interference, sinr_db, busy, lost, collided, take, lock = _start(
-        rows, p_mw, slots, tx_ids, air_mw, transmitting, locked_tx, power_mw, noise_mw, floor_mw, capture,
+        rows, p_mw, heard_n, heard_tx, heard_mw, transmitting, locked_tx, power_mw, noise_mw, floor_mw, capture,
         capture_db, sync_db)
     codes = np.zeros(len(rows), np.int64)
     taken = False
@@ -254,14 +280,15 @@ def _begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.nda
     if not taken:
         _lock(rows, lock, p_mw, interference, tx_id, now, psdu, floor_mw, locked_tx, power_mw, last_s, start_s,
               psdus, log_success, interfered, min_sinr)
+    _hear(rows, p_mw, tx_id, heard_n, heard_tx, heard_mw)
     lost_rows, bounds = _grouped(rows, codes, 3)
     return codes, take, taken, sinr_db, interference, lock, lost_rows, bounds
 
 
 def _arrive(rows: np.ndarray, d_m: np.ndarray, kept_rows: np.ndarray, kept_db: np.ndarray, by_row: bool,
             tx_dbm: float, loss_per_decade_db: float, reference_loss_db: float, reference_distance_m: float,
-            board_db: float, gains_db: np.ndarray, any_gain: bool, cutoff_mw: float, slots: np.ndarray,
-            tx_ids: np.ndarray, air_mw: np.ndarray, transmitting: np.ndarray, locked_tx: np.ndarray,
+            board_db: float, gains_db: np.ndarray, any_gain: bool, cutoff_mw: float, heard_n: np.ndarray,
+            heard_tx: np.ndarray, heard_mw: np.ndarray, transmitting: np.ndarray, locked_tx: np.ndarray,
             power_mw: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, psdus: np.ndarray,
             log_success: np.ndarray, interfered: np.ndarray, min_sinr: np.ndarray, tx_id: int, now: float,
             psdu: int, noise_mw: float, floor_mw: float, capture: bool, capture_db: float, sync_db: float,
@@ -282,19 +309,21 @@ def _arrive(rows: np.ndarray, d_m: np.ndarray, kept_rows: np.ndarray, kept_db: n
         heard, p_mw = _heard(rows, d_m, tx_dbm, loss_per_decade_db, reference_loss_db, reference_distance_m, links,
                              board_db, no_floats, False, gains_db, any_gain, no_floats, 0.0, False, cutoff_mw)
     _, take, taken, _, interference, lock, lost, bounds = _begin(
-        heard, p_mw, slots, tx_ids, air_mw, transmitting, locked_tx, power_mw, last_s, start_s, psdus, log_success,
-        interfered, min_sinr, tx_id, now, psdu, noise_mw, floor_mw, capture, capture_db, sync_db, preamble_s, bit_s,
-        coefficients, rates, zero_sinr)  # (on no rows: nothing)
+        heard, p_mw, heard_n, heard_tx, heard_mw, transmitting, locked_tx, power_mw, last_s, start_s, psdus,
+        log_success, interfered, min_sinr, tx_id, now, psdu, noise_mw, floor_mw, capture, capture_db, sync_db,
+        preamble_s, bit_s, coefficients, rates, zero_sinr)  # (on no rows: nothing)
     return found, heard, p_mw, take, taken, interference, lock, lost, bounds
 
 
 def _end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
-         now: float, locked_tx: np.ndarray, last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
+         heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray, now: float, locked_tx: np.ndarray,
+         last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
          interfered: np.ndarray, min_sinr: np.ndarray, log_success: np.ndarray, noise_mw: float, floor_mw: float,
          preamble_s: float, bit_s: float, coefficients: np.ndarray, rates: np.ndarray, zero_sinr: float) -> tuple:
-    _close(rows, now, air_order[0, :on_air], air_order[1, :on_air], air_mw, locked_tx, last_s, start_s, power_mw,
-           interfered, min_sinr, log_success, noise_mw, floor_mw, preamble_s, bit_s, coefficients, rates, zero_sinr)
+    _close(rows, now, heard_n, heard_tx, heard_mw, locked_tx, last_s, start_s, power_mw, interfered, min_sinr,
+           log_success, noise_mw, floor_mw, preamble_s, bit_s, coefficients, rates, zero_sinr)
     out = _finish(rows, tx_id, locked_tx, power_mw, min_sinr, log_success, interfered, noise_mw)
+    _unhear(rows, tx_id, heard_n, heard_tx, heard_mw)
     for k in range(len(rows)):  # off the air: a free column is all zeros
         air_mw[rows[k], slot] = 0.0
     q = 0
@@ -326,12 +355,13 @@ def _sort_out(mine: np.ndarray, ok: np.ndarray, hit: np.ndarray, rssi_dbm: np.nd
 
 
 def _compile() -> None:
-    global _log_success, _signals_mw, _close, _start, _lock, _finish, _sample, _milliwatts, _heard, _kept_links
+    global _log_success, _signals_mw, _hear, _unhear, _close, _start, _lock, _finish, _sample, _milliwatts
+    global _heard, _kept_links
     global _grouped, _begin, _arrive, _end, _sort_out, _compiled
     from numba import njit
 
     _log_success = njit(cache=True)(_log_success)  # first: the loops below call these by their global names
-    _signals_mw = njit(cache=True)(_signals_mw)
+    _signals_mw, _hear, _unhear = (njit(cache=True)(f) for f in (_signals_mw, _hear, _unhear))
     _close = njit(cache=True)(_close)
     _start, _lock, _finish, _sample = (njit(cache=True)(f) for f in (_start, _lock, _finish, _sample))
     _heard, _kept_links, _milliwatts = (njit(cache=True)(f) for f in (_heard, _kept_links, _milliwatts))
@@ -341,14 +371,15 @@ def _compile() -> None:
     _compiled = True
 
 
-def energy_mw(row: int, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray) -> float:
-    """The signals heard at ``row``, summed in start order (``Medium.energy_dbm`` without the noise)."""
+def energy_mw(row: int, heard: tuple[np.ndarray, np.ndarray, np.ndarray]) -> float:
+    """The signals heard at ``row``, summed in start order (``Medium.energy_dbm`` without the noise); ``heard``:
+    each row's list of the transmissions on the air that reach it (``Medium._heard``)."""
     if not _compiled:
         _compile()
-    return _signals_mw(row, slots, tx_ids, air_mw, -1)
+    return _signals_mw(row, *heard, -1)
 
 
-def begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndarray, air_mw: np.ndarray,
+def begin(rows: np.ndarray, p_mw: np.ndarray, heard: tuple[np.ndarray, np.ndarray, np.ndarray],
           state: dict[str, np.ndarray], tx_id: int, now: float, psdu: int, noise_mw: float, floor_mw: float,
           capture: bool, capture_db: float, sync_db: float) -> tuple:
     """Transmission ``tx_id`` reaches ``rows`` (powers ``p_mw``) of the medium's row ``state``: each locked
@@ -359,16 +390,16 @@ def begin(rows: np.ndarray, p_mw: np.ndarray, slots: np.ndarray, tx_ids: np.ndar
     taken from must be reported lost first, and then ``lock`` locks them."""
     if not _compiled:
         _compile()
-    return _begin(rows, p_mw, slots, tx_ids, air_mw, state["transmitting"], state["locked_tx"], state["power_mw"],
+    return _begin(rows, p_mw, *heard, state["transmitting"], state["locked_tx"], state["power_mw"],
                   state["last_s"], state["start_s"], state["psdu"], state["log_success"], state["interfered"],
                   state["min_sinr"], tx_id, now, psdu, noise_mw, floor_mw, capture, capture_db, sync_db,
                   phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES, phy.BER_ZERO_SINR)
 
 
 def arrive(rows: np.ndarray, d_m: np.ndarray, links: tuple[np.ndarray, np.ndarray, bool], tx_dbm: float, config,
-           board_db: float, gains_db: tuple[np.ndarray, bool], cutoff_mw: float, slots: np.ndarray,
-           tx_ids: np.ndarray, air_mw: np.ndarray, state: dict[str, np.ndarray], tx_id: int, now: float, psdu: int,
-           noise_mw: float, floor_mw: float) -> tuple | None:
+           board_db: float, gains_db: tuple[np.ndarray, bool], cutoff_mw: float,
+           heard: tuple[np.ndarray, np.ndarray, np.ndarray], state: dict[str, np.ndarray], tx_id: int, now: float,
+           psdu: int, noise_mw: float, floor_mw: float) -> tuple | None:
     """``heard`` then ``begin`` in one call, for a medium without board offsets or fading: transmission
     ``tx_id`` from a sender putting out ``tx_dbm`` reaches the ``rows`` in range (distances ``d_m``) with the
     links ``links``: (rows, values, False), the values at those rows (ascending), or (unused, values, True), a
@@ -378,7 +409,7 @@ def arrive(rows: np.ndarray, d_m: np.ndarray, links: tuple[np.ndarray, np.ndarra
         _compile()
     c = config
     found, *out = _arrive(rows, d_m, *links, tx_dbm, 10 * c.path_loss_exponent, c.reference_loss_db,
-                          c.reference_distance_m, board_db, *gains_db, cutoff_mw, slots, tx_ids, air_mw,
+                          c.reference_distance_m, board_db, *gains_db, cutoff_mw, *heard,
                           state["transmitting"], state["locked_tx"], state["power_mw"], state["last_s"],
                           state["start_s"], state["psdu"], state["log_success"], state["interfered"],
                           state["min_sinr"], tx_id, now, psdu, noise_mw, floor_mw, c.capture, c.capture_threshold_db,
@@ -398,13 +429,14 @@ def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np
 
 
 def end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
-        now: float, state: dict[str, np.ndarray], noise_mw: float, floor_mw: float) -> tuple:
+        heard: tuple[np.ndarray, np.ndarray, np.ndarray], now: float, state: dict[str, np.ndarray], noise_mw: float,
+        floor_mw: float) -> tuple:
     """Transmission ``tx_id`` ends at ``rows``: each locked row's segment closes with it still on the air, it
     leaves the air (its column of ``air_mw`` zeroed, its place in ``air_order``'s first ``on_air`` columns
     closed up), and then ``_finish``."""
     if not _compiled:
         _compile()
-    return _end(rows, tx_id, slot, air_order, on_air, air_mw, now, state["locked_tx"], state["last_s"],
+    return _end(rows, tx_id, slot, air_order, on_air, air_mw, *heard, now, state["locked_tx"], state["last_s"],
                 state["start_s"], state["power_mw"], state["interfered"], state["min_sinr"], state["log_success"],
                 noise_mw, floor_mw, phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES,
                 phy.BER_ZERO_SINR)

@@ -119,11 +119,13 @@ MacArrays = namedtuple("MacArrays", "phase queue q_head q_len limit current kind
 """Each node's MAC by medium row: its phase, its queue (a ring of (frame id, PSDU, airtime) rows), the frame
 it is sending, its backoff state and settings, its backoff stream's state address (and numpy's
 ``next_uint32``), its counters; and the CCA threshold."""
-AirArrays = namedtuple("AirArrays", "air_mw order on_air free_slots slot_of slot_tx tx_rows tx_n transmitting "
+AirArrays = namedtuple("AirArrays", "air_mw heard_n heard_tx heard_mw order on_air free_slots slot_of slot_tx "
+                                    "tx_rows tx_n transmitting "
                                     "locked_tx power_mw last_s start_s psdu log_success interfered min_sinr "
                                     "noise_mw floor_mw capture capture_db sync_db errors_state next_double lost "
                                     "totals")
-"""The medium: its on-air matrix and reception rows (``Medium._air_mw``, ``Medium.rows``), the transmissions
+"""The medium: its on-air matrix, each row's list of what it hears on the air and the reception rows
+(``Medium._air_mw``, ``Medium._heard``, ``Medium.rows``), the transmissions
 on the air (``order``: slots and ids in start order; ``on_air``: how many, the free slots, the next id), each
 slot's id and receivers, each sender's slot, the error stream, and the losses counted (by fate and row, and
 in total)."""
@@ -197,17 +199,20 @@ def _before_limit(t: float, e: int, limit_t: float, limit_priority: int, limit_e
 
 
 # --- the MAC -----------------------------------------------------------------------------------------
-def _enqueue(row: int, t: float, e: int, wake: bool, frame: np.ndarray, ev: Events, m: MacArrays) -> bool:
-    """``Mac.enqueue`` of ``frame`` (frame id, PSDU, airtime) at ``t``; a node waiting for a frame wakes
-    (``wake``; only then is ``e``, a SimPy id, used). False: the queue is full."""
-    if m.q_len[row] >= m.limit[row]:
+def _enqueue(row: int, t: float, e: int, wake: bool, frame_id: float, psdu: float, airtime_s: float,
+             heap: np.ndarray, counts: np.ndarray, ev_t: np.ndarray, ev_e: np.ndarray, ev_s: np.ndarray,
+             phase: np.ndarray, queue: np.ndarray, q_head: np.ndarray, q_len: np.ndarray, limit: np.ndarray) -> bool:
+    """``Mac.enqueue`` of a frame at ``t``; a node waiting for a frame wakes (``wake``; only then is ``e``, a
+    SimPy id, used). False: the queue is full. (Plain arrays, not ``Events`` and ``MacArrays``: a call per
+    frame, and numba unboxes every array of a tuple.)"""
+    if q_len[row] >= limit[row]:
         return False
-    at = (m.q_head[row] + m.q_len[row]) % m.queue.shape[1]
-    m.queue[row, at, :] = frame
-    m.q_len[row] += 1
-    if wake and m.phase[row] == IDLE:
-        m.phase[row] = WOKEN
-        _push(ev, row, t, e)
+    at = (q_head[row] + q_len[row]) % queue.shape[1]
+    queue[row, at, 0], queue[row, at, 1], queue[row, at, 2] = frame_id, psdu, airtime_s
+    q_len[row] += 1
+    if wake and phase[row] == IDLE:
+        phase[row] = WOKEN
+        _push(Events(heap, counts, ev_t, ev_e, ev_s), row, t, e)
     return True
 
 
@@ -251,8 +256,7 @@ def _cca(row: int, t: float, e: int, ev: Events, m: MacArrays, a: AirArrays, out
     busy, another backoff or a ``channel_access_failure``."""
     failed = m.kind[row] == TINYOS2 and m.tries[row] >= m.max_congestion[row]
     if not failed:
-        n = a.on_air[0]
-        signals = air_compiled._signals_mw(row, a.order[0, :n], a.order[1, :n], a.air_mw, -1)
+        signals = air_compiled._signals_mw(row, a.heard_n, a.heard_tx, a.heard_mw, -1)
         if 10 * math.log10(a.noise_mw + signals) < m.cca_dbm:
             m.phase[row] = TURNAROUND
             _push(ev, row, t + TURNAROUND_S, e)
@@ -348,8 +352,8 @@ def _transmit(row: int, t: float, rows: np.ndarray, d_m: np.ndarray, m: MacArray
             kept_rows, kept_db, by_row = r.link_rows[row, :n], r.link_db[row, :n], False
         _, heard, p_mw, take, taken, interference, lock, lost, bounds = air_compiled._arrive(
             rows, d_m, kept_rows, kept_db, by_row, r.tx_dbm[row], r.loss_per_decade_db, r.reference_loss_db,
-            r.reference_distance_m, 0.0, r.gains, r.any_gain, r.cutoff_mw, a.order[0, :n_air], a.order[1, :n_air],
-            a.air_mw, a.transmitting, a.locked_tx, a.power_mw, a.last_s, a.start_s, a.psdu, a.log_success,
+            r.reference_distance_m, 0.0, r.gains, r.any_gain, r.cutoff_mw, a.heard_n, a.heard_tx, a.heard_mw,
+            a.transmitting, a.locked_tx, a.power_mw, a.last_s, a.start_s, a.psdu, a.log_success,
             a.interfered, a.min_sinr, tx_id, t, psdu, a.noise_mw, a.floor_mw, a.capture, a.capture_db, a.sync_db,
             PREAMBLE_S, BIT_S, COEFFICIENTS, RATES, BER_ZERO_SINR)
         if taken:  # the receptions capture took are lost (``Medium._started``), then the rows lock
@@ -385,7 +389,8 @@ def _end(row: int, t: float, m: MacArrays, a: AirArrays, out: HandOver) -> None:
     a.transmitting[row] = False
     slot = a.slot_of[row]
     mine, success, rssi, sinr, hit = air_compiled._end(
-        a.tx_rows[slot, :a.tx_n[slot]], a.slot_tx[slot], slot, a.order, a.on_air[0], a.air_mw, t, a.locked_tx,
+        a.tx_rows[slot, :a.tx_n[slot]], a.slot_tx[slot], slot, a.order, a.on_air[0], a.air_mw, a.heard_n,
+        a.heard_tx, a.heard_mw, t, a.locked_tx,
         a.last_s, a.start_s, a.power_mw, a.interfered, a.min_sinr, a.log_success, a.noise_mw, a.floor_mw,
         PREAMBLE_S, BIT_S, COEFFICIENTS, RATES, BER_ZERO_SINR)
     a.on_air[0] -= 1
@@ -421,6 +426,9 @@ def _run(limit_t: float, limit_priority: int, limit_e: int, run_e: int, ev: Even
             if a.on_air[1] == 0 or a.on_air[0] == a.order.shape[1]:
                 return NEED_ROOM, row
             rows, d_m = _in_range(row, r)
+            for k in range(len(rows)):  # (a superset of the rows that will hear it)
+                if a.heard_n[rows[k]] == a.heard_tx.shape[1]:
+                    return NEED_ROOM, row
             if not _links_kept(row, rows, r):
                 return NEED_LINKS, row
             _pop(ev)
@@ -592,9 +600,9 @@ class CompiledMacs:
         row = self.medium.row_of[frame.source]
         wake = self.phase[row] == IDLE
         e = next(self.env._eid) if wake else 0  # SimPy's id for the wake, as ``succeed`` would take it
-        entry = np.array([frame.frame_id, frame.psdu, phy.airtime_s(frame.psdu)], float)
-        events, mac, _ = self._kept_arrays()
-        if not _enqueue(row, self.env.now, e, wake, entry, events, mac):
+        psdu = frame.psdu
+        if not _enqueue(row, self.env.now, e, wake, frame.frame_id, psdu, phy.airtime_s(psdu), self.heap, self.counts,
+                        self.ev_t, self.ev_e, self.ev_s, self.phase, self.queue, self.q_head, self.q_len, self.limit):
             return False
         self.frames[frame.frame_id] = frame
         self._arm()
@@ -636,7 +644,7 @@ class CompiledMacs:
             if status == NEED_LINKS:
                 self._keep_links(int(row), reach)
             elif status == NEED_ROOM:
-                self._grow_air()
+                self._make_room()
             else:
                 self._hand_over()
         self.medium._next_tx = int(self.on_air[2])
@@ -680,7 +688,7 @@ class CompiledMacs:
 
     def _air(self) -> AirArrays:
         m, c, r = self.medium, self.network.config, self.medium.rows
-        return AirArrays(m._air_mw, self.air_order, self.on_air, self.free_slots, self.slot_of, self.slot_tx,
+        return AirArrays(m._air_mw, *m._heard, self.air_order, self.on_air, self.free_slots, self.slot_of, self.slot_tx,
                          self.tx_rows, self.tx_n, r["transmitting"], r["locked_tx"], r["power_mw"], r["last_s"],
                          r["start_s"], r["psdu"], r["log_success"], r["interfered"], r["min_sinr"], m.noise_mw,
                          INTERFERENCE_FLOOR_FACTOR * m.noise_mw, c.capture, c.capture_threshold_db,
@@ -712,9 +720,14 @@ class CompiledMacs:
             self.link_db[sender, :count] = values[end - count:end]
             self.link_n[sender] = count
 
-    def _grow_air(self) -> None:
-        """Twice the on-air matrix's columns (at least 8), their slots free."""
+    def _make_room(self) -> None:
+        """Room for one more transmission: twice the on-air matrix's columns (at least 8, their slots free) where
+        it is full, and wider lists of what each row hears (``Medium._room_to_hear``) where one is full."""
+        self._arrays = None
         medium = self.medium
+        medium._room_to_hear(np.arange(self._nodes))
+        if self.on_air[1] and self.on_air[0] < self.air_order.shape[1]:
+            return
         old = medium._air_mw
         slots = max(8, 2 * old.shape[1])
         grown = np.zeros((old.shape[0], slots))

@@ -190,6 +190,10 @@ class Medium:
         the power each node receives of each; a free column is all zeros. A node's row is contiguous, as its
         signal sums read it."""
         self._free_slots: list[int] = []
+        self._heard = (np.zeros(8, np.int64), np.zeros((8, 4), np.int64), np.zeros((8, 4)))
+        """Each row's list of the transmissions on the air that reach it, in start order: how many, their ids
+        and powers. The compiled kernels sum these (the matrix's row without its zeros, in the same order: the
+        same sums) instead of reading a row of the on-air matrix, 8 MB on the field."""
         self._air_order = np.zeros((2, 8), np.int64)
         """The slots (row 0) and ids (row 1) of the transmissions on the air, in start order, in its first
         ``len(self.active)`` columns."""
@@ -226,6 +230,17 @@ class Medium:
             grown["locked_tx"][len(self.rows["locked_tx"]):] = -1
             grown["min_sinr"][len(self.rows["min_sinr"]):] = math.inf
             self.rows = grown
+        if len(self._order) > len(self._heard[0]):  # a new row hears nothing on the air
+            self._heard = tuple(np.concatenate([a, np.zeros_like(a)]) for a in self._heard)
+
+    def _room_to_hear(self, rows: np.ndarray) -> None:
+        """Room in the lists of ``rows`` for one more transmission (the lists' width doubled where one is full)."""
+        count, ids, powers = self._heard
+        if len(rows) and count[rows].max() >= ids.shape[1]:
+            width = 2 * ids.shape[1]
+            grown_ids, grown_powers = np.zeros((len(count), width), np.int64), np.zeros((len(count), width))
+            grown_ids[:, :ids.shape[1]], grown_powers[:, :ids.shape[1]] = ids, powers
+            self._heard = (count, grown_ids, grown_powers)
 
     # --- the on-air matrix --------------------------------------------------------
     def _resize_air(self, nodes: int, slots: int) -> None:
@@ -484,8 +499,7 @@ class Medium:
         field, 56 on the air: 20 us a call against 39 us, the same sums)."""
         row = self.row_of[node_id]
         if self.compiled:
-            return float(phy.mw_to_db(self.noise_mw + air_compiled.energy_mw(row, *self._air_slots(),
-                                                                               self._air_mw)))
+            return float(phy.mw_to_db(self.noise_mw + air_compiled.energy_mw(row, self._heard)))
         signals = 0
         for tx in self.active.values():
             heard = tx.dense_mw[row]
@@ -551,8 +565,9 @@ class Medium:
         def one_call(links: tuple[np.ndarray, np.ndarray, bool]) -> tuple | None:
             return air_compiled.arrive(rows, d_m, links, src.tx_power_dbm + src.tx_gain_db, c,
                                        self.shadowing.board_db(source), (gains, any_gain), self.cutoff_mw,
-                                       *self._air_slots(), self._air_mw, self.rows, tx.tx_id, self.env.now,
+                                       self._heard, self.rows, tx.tx_id, self.env.now,
                                        tx.frame.psdu, self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+        self._room_to_hear(rows)
         out = None if links is None else one_call(links)
         if out is None:  # a sender's first frame, or a receiver beyond its kept links: drawn as the steps draw them
             out = one_call((rows, self._links_db(source, self.node_ids()[rows], rows), False))
@@ -581,8 +596,9 @@ class Medium:
         r, rows, p, c = self.rows, tx.rows, tx.power_mw, self.config
         floor = INTERFERENCE_FLOOR_FACTOR * self.noise_mw
         if self.compiled:  # the segments closed, the fates, and the locks, in one call
+            self._room_to_hear(rows)
             codes, take, taken, sinr_db, interference, lock, lost, bounds = air_compiled.begin(
-                rows, p, *self._air_slots(), self._air_mw, r, tx.tx_id, self.env.now, tx.frame.psdu, self.noise_mw,
+                rows, p, self._heard, r, tx.tx_id, self.env.now, tx.frame.psdu, self.noise_mw,
                 floor, c.capture, c.capture_threshold_db, c.sync_threshold_db)
             if not self.ordered:
                 self._started(tx, take, taken, interference, lock, lost, bounds)
@@ -671,7 +687,7 @@ class Medium:
         r["transmitting"][self.row_of[tx.frame.source]] = False
         if self.compiled:  # the segments closed with tx still among the signals, tx off the air, and its rows
             mine, success, rssi_array, sinr_array, interfered = air_compiled.end(
-                rows, tx.tx_id, tx.slot, self._air_order, len(self.active), self._air_mw, self.env.now, r,
+                rows, tx.tx_id, tx.slot, self._air_order, len(self.active), self._air_mw, self._heard, self.env.now, r,
                 self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
             del self.active[tx.tx_id]
             self._free_slots.append(tx.slot)
