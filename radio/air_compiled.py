@@ -6,14 +6,20 @@ sum of the signals there, closes that receiver's SINR segment and adds the
 segment's bits to its log of success (annex E's fifteen exponentials each).
 In numpy that is a Python loop over the transmissions on the air and some
 thirty small array calls per event, about half of the field's wall time.
-These loops do the same arithmetic on the medium's on-air matrix (a row of
-the received powers at each node, a column per transmission on the air,
-``Medium._air_mw``):
+These loops do the same arithmetic on each node's list of the transmissions
+on the air that reach it (ids and received powers, in start order,
+``Medium._heard``; a transmission joins its receivers' lists at its start,
+after their sums, and leaves them at its end, after theirs):
 
 - a signal sum adds the transmissions in the order they started, as
-  ``Medium._signal_mw`` does; it visits every transmission on the air rather
-  than those ``AirNear`` finds near, which adds exact zeros (a transmission
-  that cannot reach a receiver has 0.0 there, and x + 0.0 is x);
+  ``Medium._signal_mw`` does over every transmission on the air (the
+  on-air matrix, ``Medium._air_mw``, a row per node, a column per
+  transmission); those a list leaves out add exact zeros there (a
+  transmission that cannot reach a receiver has 0.0 there, and x + 0.0 is
+  x), so the sums are the same. Reading a row of the matrix cost a cache
+  line per eight transmissions on the air, about fifty on the field (8 MB of
+  matrix); a list holds the few that reach its node (the field's steady
+  state 1.1x with the compiled MAC loop, trees side by side);
 - annex E's BER is ``phy.oqpsk_ber``'s: each term (-1)^k C(16,k) times
   ``exp``, the fifteen terms summed in numpy's pairwise order (eight partial
   sums of one term, added pairwise, then the last seven one by one), 0 from
