@@ -24,10 +24,11 @@ from testbed.world import World
 
 
 def traffic(mac_loop, n=40, side_m=3.0, rate_hz=20.0, duration_s=1.0, seed=3, grid_min_nodes=None,
-            moving=False, together=False, **settings):
+            moving=False, together=False, late_node=False, **settings):
     """``n`` nodes on a square, each sending broadcasts of 1-27 bytes (Poisson, ``rate_hz`` each; or, with
     ``together``, every node at once every 50 ms, so that backoffs tie to the bit); with ``moving``, the
-    position table changes every 10 ms as a world's does. Returns what the comparison reads."""
+    position table changes every 10 ms as a world's does; halfway, node 5 is switched off and, with
+    ``late_node``, one more node joins (while frames are on the air). Returns what the comparison reads."""
     env = simpy.Environment()
     streams = Streams(seed)
     network = RadioNetwork(env, RadioConfig(**settings), streams.get, mac_loop=mac_loop)
@@ -69,6 +70,10 @@ def traffic(mac_loop, n=40, side_m=3.0, rate_hz=20.0, duration_s=1.0, seed=3, gr
     env.run(duration_s / 2)
     if n > 5:
         network.set_enabled(5, False)  # its queue flushed, and its copies dropped at the host
+    if late_node:
+        table[0] = np.concatenate([table[0], [[side_m / 2, side_m / 2, 0.05]]])
+        network.add_node(n, lambda: tuple(table[0][n]), in_table=True)
+        n += 1
     env.run(duration_s)
     return {"copies": copies, "fates": dict(network.fates),
             "nodes": [dict(network.counters[node].fates) for node in range(n)],
@@ -85,6 +90,7 @@ CASES = {
     "host drops": ({"rx_host_drop_prob": 0.3, "tx_host_drop_prob": 0.2}, ("host_drop",)),
     "no shadowing": ({"shadowing_sigma_db": 0.0}, ("received",)),
     "ties": ({"together": True}, ("received", "collision")),
+    "a node joins": ({"late_node": True, "rate_hz": 40}, ("received", "collision")),
     "csma ties": ({"together": True, "mac": "csma", "min_be": 1}, ("received",)),
     "field, grid": ({"n": 300, "side_m": 50.0, "grid_min_nodes": 50, "moving": True, "tx_power_dbm": -25,
                      "rate_hz": 5}, ("received", "noise")),
