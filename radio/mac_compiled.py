@@ -751,18 +751,28 @@ class CompiledMacs:
 
     def _hand_over(self) -> None:
         """What the run produced, to the network in order: each frame's intact copies (with its own end time)
-        or its access failure; then the losses' totals."""
+        or its access failure; then the losses' totals. Where the copies go to the hosts as they are
+        (``RadioNetwork._direct_receiver``), the run's receptions are counted in one call, and each frame's
+        copies go to the receiver without ``_on_frames`` around them."""
         network = self.network
-        records, count = self.records, int(self.out_counts[0])
-        for (kind, frame_id, at, copies), t_s in zip(records[:count].tolist(), self.record_t[:count].tolist(),
-                                                     strict=True):
+        records, count, copies = self.records, int(self.out_counts[0]), int(self.out_counts[1])
+        receive_many = network._direct_receiver()
+        if receive_many is not None and copies:
+            received = network._bulk["received"]
+            received += np.bincount(self.copies[:copies], minlength=len(received))
+            network.fates[("data", "received")] += copies
+        ids = self.medium.node_ids()
+        for (kind, frame_id, at, n), t_s in zip(records[:count].tolist(), self.record_t[:count].tolist(),
+                                                strict=True):
             frame = self.frames.pop(frame_id)
             if kind == ACCESS_FAILED:
                 network._on_sender_fate(frame, -1, "channel_access_failure")
-            elif copies:
-                end = at + copies
-                network._on_frames(frame, self.copies[at:end].copy(), self.copy_rssi[at:end].copy(),
-                                   self.copy_sinr[at:end].copy(), t_s)
+            elif n and receive_many is not None:
+                receive_many(ids[self.copies[at:at + n]], frame.payload, frame.source,
+                             self.copy_rssi[at:at + n].copy(), t_s)
+            elif n:
+                network._on_frames(frame, self.copies[at:at + n].copy(), self.copy_rssi[at:at + n].copy(),
+                                   self.copy_sinr[at:at + n].copy(), t_s)
         self.out_counts[:] = 0
         for fate, total in zip(("busy", "collision", "noise"), self.totals.tolist(), strict=True):
             if total:

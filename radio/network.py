@@ -253,6 +253,14 @@ class RadioNetwork:
             for listener in listeners:
                 listener(node, frame.payload, frame.source, float(rssi), now)
 
+    def _direct_receiver(self) -> Callable[[np.ndarray, bytes, int, np.ndarray, float], None] | None:
+        """``bulk_receiver``'s ``receive_many`` where a broadcast data frame's intact copies go to it as they
+        are (``_on_frames``'s usual case: every node switched on, no host drops after reception, nothing
+        listening, and it is the receiver in use); else None."""
+        if self.receive_listeners or self.bulk_receiver is None or self.bulk_receiver[0] != self.on_receive:
+            return None
+        return self.bulk_receiver[1] if self._host_flags()[2] else None
+
     def _host_flags(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """Per medium row: whether the node is switched on, and its host's drop probability after reception;
         and whether every node is on without drops (kept until a node is added or switched)."""
