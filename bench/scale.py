@@ -57,9 +57,12 @@ range bounds, 18.9 m) number 50: neighbourhoods bounded by the channel, so
 the radio's work grows with N. Its runs report the receivers per beacon
 they saw. Its rate in the last line is from the start, where the first
 second draws every sender's link shadowing; one more run gives the steady
-state (1 s after 1.2 s), and three more undo the cell grid, the
-compiled signal sums and segments (``radio/air_compiled.py``) and the
-compiled range query in that steady state. One more gives the same floats on
+state (1 s after 1.2 s), two more undo the compiled MAC loop
+(``radio/mac_compiled.py``: a SimPy process per MAC) in the steady state and
+from the start, and three more, with the processes on both sides, undo the
+cell grid, the compiled signal sums and segments (``radio/air_compiled.py``)
+and the compiled range query in that steady state. Every radio run but those
+runs its MACs in the compiled loop (``build``'s ``mac_loop``). One more gives the same floats on
 and off, so one field run measures it, switched on and off in turn:
 ``one_call`` (a frame's links, received powers and start in one compiled
 call, ``air_compiled.arrive``).
