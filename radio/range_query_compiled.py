@@ -5,10 +5,11 @@ sender's cutoff range: the 3 x 3 cells around the sender
 (``CellGrid.candidates``), their distances (``medium.distances_m``) and the
 range test, some fifteen numpy calls on about a hundred candidates, 80 us a
 transmission (an eighth of the field's wall time). This loop does the same
-work in one call: the same cells, the same candidates in ascending row order,
-and each distance with ``distances_m``'s operations in its order (three
-differences squared, summed left to right, a square root), so rows and
-distances are the numpy query's, to the bit (tested). Compiled on first use
+work in one call: the same cells, the same candidates, and each distance
+with ``distances_m``'s operations in its order (three differences squared,
+summed left to right, a square root), the kept rows then sorted (the numpy
+query sorts the candidates, about four times as many, before the test), so
+rows and distances are the numpy query's, to the bit (tested). Compiled on first use
 and cached, as the other kernels are.
 """
 
@@ -39,23 +40,18 @@ def _in_range(order: np.ndarray, sorted_keys: np.ndarray, origin_x: int, origin_
         starts[k] = np.searchsorted(sorted_keys, column + low, side="left")
         ends[k] = np.searchsorted(sorted_keys, column + high, side="right")
         total += ends[k] - starts[k]
-    rows = np.empty(total, np.int64)
-    n = 0
-    for k in range(3):
-        for q in range(starts[k], ends[k]):
-            rows[n] = order[q]
-            n += 1
-    rows.sort()
     kept, distances = np.empty(total, np.int64), np.empty(total)
     m = 0
-    for q in range(total):
-        row = rows[q]
-        dx, dy, dz = where[row, 0] - sx, where[row, 1] - sy, where[row, 2] - sz
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if d <= cutoff_m and ids[row] != source:
-            kept[m], distances[m] = row, d
-            m += 1
-    return kept[:m], distances[:m]
+    for k in range(3):  # the range test on the candidates in cell order, then the kept ones put in row order
+        for q in range(starts[k], ends[k]):
+            row = order[q]
+            dx, dy, dz = where[row, 0] - sx, where[row, 1] - sy, where[row, 2] - sz
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d <= cutoff_m and ids[row] != source:
+                kept[m], distances[m] = row, d
+                m += 1
+    by_row = np.argsort(kept[:m])
+    return kept[:m][by_row], distances[:m][by_row]
 
 
 def _compile() -> None:
