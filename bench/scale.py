@@ -160,9 +160,11 @@ def one(n: int, interface: str, radio: bool, duration_s: float, undo: tuple[str,
     range_query_compiled.enabled = "compiled_range" not in undo
     air_compiled.enabled = "compiled_air" not in undo
     links_compiled.enabled = "compiled_links" not in undo
-    for kernel in (range_query_compiled, air_compiled, links_compiled, mac_compiled):
+    for kernel in (range_query_compiled, air_compiled, links_compiled):
         if radio and kernel.enabled:
             kernel.warm()
+    if radio and "compiled_mac" not in undo:
+        mac_compiled.warm()
     if raycast_compiled.use_for(n):  # load numba and the kernels here, not in the timed run
         raycast_compiled.warm()
         if all(kernel.enabled for kernel in sensing):
