@@ -81,6 +81,11 @@ LOST_BUSY, LOST_COLLISION, LOST_NOISE = 0, 1, 2
 
 RECORDS_MAX = 4096
 COPIES_MAX = 1 << 17
+"""The hand-over buffers: a run that fills them stops, hands over, and goes on."""
+
+LINK_BATCH_PAIRS = 2_000_000
+"""Links are drawn for more senders than the one that asks until this many are drawn, in batches of an eighth
+of it (``CompiledMacs._keep_links``; larger batches' temporaries, tens of MB, stayed in the allocator)."""
 
 _compiled = False
 _call_u32: Any = None
@@ -131,9 +136,10 @@ slot's id and receivers, each sender's slot, the error stream, and the losses co
 in total)."""
 Reach = namedtuple("Reach", "where ids use_grid order sorted_keys origin_x origin_y per cell_m cutoff_m tx_dbm "
                             "gains any_gain loss_per_decade_db reference_loss_db reference_distance_m cutoff_mw "
-                            "link_rows link_db link_n zero_links zeros_db")
+                            "link_rows link_db link_at link_n zero_links zeros_db")
 """Who hears a sender and at what power: positions, the cell grid, cutoff ranges, powers and gains, the path
-loss, and each sender's kept links (``link_n`` -1: none kept)."""
+loss, and each sender's kept links: ``link_n[row]`` rows and values from ``link_at[row]`` on in the pools
+``link_rows`` and ``link_db`` (``link_n`` -1: none kept)."""
 HandOver = namedtuple("HandOver", "records record_t copies rssi sinr counts")
 """What a run hands to the network: records (kind, frame id, first copy, copies) with their times, the intact
 copies' rows, RSSI and SINR, and how many records and copies there are."""
@@ -325,8 +331,8 @@ def _near(senders: np.ndarray, margin_m: float, r: Reach) -> tuple:
 def _links_kept(row: int, rows: np.ndarray, r: Reach) -> bool:
     if r.zero_links or not len(rows):
         return True
-    n = r.link_n[row]
-    return n >= 0 and air_compiled._kept_links(r.link_rows[row, :n], r.link_db[row, :n], rows)[1]
+    n, at = r.link_n[row], r.link_at[row]
+    return n >= 0 and air_compiled._kept_links(r.link_rows[at:at + n], r.link_db[at:at + n], rows)[1]
 
 
 def _transmit(row: int, t: float, rows: np.ndarray, d_m: np.ndarray, m: MacArrays, a: AirArrays,
@@ -348,8 +354,8 @@ def _transmit(row: int, t: float, rows: np.ndarray, d_m: np.ndarray, m: MacArray
         if r.zero_links:  # no shadowing: every link 0 dB
             kept_rows, kept_db, by_row = rows, r.zeros_db, True
         else:
-            n = r.link_n[row]
-            kept_rows, kept_db, by_row = r.link_rows[row, :n], r.link_db[row, :n], False
+            n, at = r.link_n[row], r.link_at[row]
+            kept_rows, kept_db, by_row = r.link_rows[at:at + n], r.link_db[at:at + n], False
         _, heard, p_mw, take, taken, interference, lock, lost, bounds = air_compiled._arrive(
             rows, d_m, kept_rows, kept_db, by_row, r.tx_dbm[row], r.loss_per_decade_db, r.reference_loss_db,
             r.reference_distance_m, 0.0, r.gains, r.any_gain, r.cutoff_mw, a.heard_n, a.heard_tx, a.heard_mw,
@@ -514,7 +520,12 @@ class CompiledMacs:
         """Frames each node put on the air, and its busy channel assessments (``Mac.transmitted``,
         ``Mac.deferrals``), by medium row."""
         self.slot_of, self.cutoff_m, self.tx_dbm = zeros_i, np.zeros(0), np.zeros(0)
-        self.link_rows, self.link_db, self.link_n = np.zeros((0, 1), np.int64), np.zeros((0, 1)), zeros_i
+        self.link_rows, self.link_db, self.link_at, self.link_n = zeros_i, np.zeros(0), zeros_i, zeros_i
+        """Each sender's kept links, ``link_n[row]`` of them from ``link_at[row]`` on in the two pools (a
+        sender's links drawn again are appended; the pools are compacted when they fill). A table of a row per
+        sender, as wide as the most links any kept, was written row by row in scattered rows, and the
+        kernel's transparent huge pages made each such row cost 2 MB of memory."""
+        self._pool_used = 0
         self.on_air = np.array([0, 0, 0], np.int64)  # on the air, free slots, the next transmission id
         self.free_slots = zeros_i
         self.slot_tx, self.tx_n, self.tx_rows = zeros_i, zeros_i, np.zeros((0, 0), np.int64)
@@ -576,8 +587,8 @@ class CompiledMacs:
         self.tx_dbm = np.array([medium.nodes[i].tx_power_dbm + medium.nodes[i].tx_gain_db for i in ids.tolist()])
         self.cutoff_m = np.array([medium.cutoff_range_m(i) for i in ids.tolist()])
         self.link_n = np.full(n, -1, np.int64)  # (none kept: a sender's cutoff range may have changed)
-        self.link_rows = np.zeros((n, self.link_rows.shape[1]), np.int64)
-        self.link_db = np.zeros((n, self.link_db.shape[1]))
+        self.link_at = np.zeros(n, np.int64)
+        self._pool_used = 0
         if n > self.tx_rows.shape[1]:  # (a transmission's receivers: at most every node)
             tx_rows = np.zeros((self.tx_rows.shape[0], n), np.int64)
             tx_rows[:, :self.tx_rows.shape[1]] = self.tx_rows
@@ -668,7 +679,8 @@ class CompiledMacs:
             self._zeros_db = np.zeros(len(ids))
         return Reach(where, ids, use_grid, *cells, self.cutoff_m, self.tx_dbm, gains, any_gain,
                      10 * c.path_loss_exponent, c.reference_loss_db, c.reference_distance_m, medium.cutoff_mw,
-                     self.link_rows, self.link_db, self.link_n, not self.network.shadowing.sigma_db, self._zeros_db)
+                     self.link_rows, self.link_db, self.link_at, self.link_n, not self.network.shadowing.sigma_db,
+                     self._zeros_db)
 
     def _kept_arrays(self) -> tuple[Events, MacArrays, AirArrays]:
         """The loop's arrays as its kernels take them, made again after they change (a node added, the on-air
@@ -698,27 +710,51 @@ class CompiledMacs:
     def _keep_links(self, row: int, reach: Reach) -> None:
         """Links kept for the loop: to every node (up to ``LINK_ROWS_MAX`` nodes), else to those within the
         sender's cutoff range plus ``LINK_MARGIN_M`` of where it stands (``Medium._links_near_db``'s rule);
-        for ``row``, and at once for every sender that has none kept yet (one batch: on the field the first
-        second asks each of 10,000 senders in turn). A link's value depends on its two ends only, so any
-        set kept, drawn in any batch, gives the same values."""
+        for ``row``, and with it for the senders that have none kept yet, those with a frame under way or
+        queued first (the next to ask), until ``LINK_BATCH_PAIRS`` links are drawn (on the field the first
+        second asks each of 10,000 senders in turn: one call draws them all; where every node hears every
+        other, a few hundred). A link's value depends on its two ends only, so any set kept, drawn in any
+        batch, gives the same values."""
         ids = self.medium.node_ids()
-        senders = np.flatnonzero(self.link_n < 0) if self.link_n[row] < 0 else np.array([row], np.int64)
-        if len(ids) <= LINK_ROWS_MAX:
-            near, counts = np.tile(np.arange(len(ids), dtype=np.int64), len(senders)), np.full(len(senders), len(ids))
-        else:
-            near, counts = _near(senders, LINK_MARGIN_M, reach)
-        values = self.network.shadowing.links_between_db(np.repeat(ids[senders], counts), ids[near])
-        old = self.link_rows.shape[1]
-        if counts.max() > old:  # wider rows, the links kept so far kept
-            width = max(int(counts.max()), 2 * old)
-            rows, db = np.zeros((len(ids), width), np.int64), np.zeros((len(ids), width))
-            rows[:, :old], db[:, :old] = self.link_rows, self.link_db
-            self.link_rows, self.link_db = rows, db
-        ends = np.cumsum(counts)
-        for sender, count, end in zip(senders.tolist(), counts.tolist(), ends.tolist(), strict=True):
-            self.link_rows[sender, :count] = near[end - count:end]
-            self.link_db[sender, :count] = values[end - count:end]
-            self.link_n[sender] = count
+        waiting = np.flatnonzero(self.link_n < 0) if self.link_n[row] < 0 else np.zeros(0, np.int64)
+        waiting = waiting[waiting != row]
+        busy = (self.phase[waiting] != IDLE) | (self.q_len[waiting] > 0)
+        senders = np.concatenate([[row], waiting[busy], waiting[~busy]]).astype(np.int64)
+        drawn, start, size = 0, 0, max(1, LINK_BATCH_PAIRS // 8 // len(ids))
+        while start < len(senders) and drawn < LINK_BATCH_PAIRS:
+            batch = senders[start:start + size]
+            start += size
+            if len(ids) <= LINK_ROWS_MAX:
+                near = np.tile(np.arange(len(ids), dtype=np.int64), len(batch))
+                counts = np.full(len(batch), len(ids), np.int64)
+            else:
+                near, counts = _near(batch, LINK_MARGIN_M, reach)
+            self._keep(batch, near, counts, self.network.shadowing.links_between_db(np.repeat(ids[batch], counts),
+                                                                                     ids[near]))
+            drawn += len(near)
+            size = max(1, LINK_BATCH_PAIRS // 8 // max(1, int(counts.mean())))  # batches of an eighth of it
+
+    def _keep(self, senders: np.ndarray, near: np.ndarray, counts: np.ndarray, values: np.ndarray) -> None:
+        """Each sender's kept links: ``counts`` of ``near`` (rows, ascending) and ``values``, in turn, appended
+        to the pools (compacted first, or grown, where they have no room)."""
+        if self._pool_used + len(near) > len(self.link_rows):
+            live = np.flatnonzero(self.link_n >= 0)
+            needed = int(self.link_n[live].sum()) + len(near)
+            pool_rows, pool_db = np.zeros(max(needed, 2 * len(self.link_rows)), np.int64), np.zeros(
+                max(needed, 2 * len(self.link_rows)))
+            at = 0
+            for row, n, start in zip(live.tolist(), self.link_n[live].tolist(), self.link_at[live].tolist(),
+                                     strict=True):
+                pool_rows[at:at + n], pool_db[at:at + n] = self.link_rows[start:start + n], self.link_db[
+                    start:start + n]
+                self.link_at[row] = at
+                at += n
+            self.link_rows, self.link_db, self._pool_used = pool_rows, pool_db, at
+        at = self._pool_used
+        self.link_rows[at:at + len(near)], self.link_db[at:at + len(near)] = near, values
+        self.link_at[senders] = at + np.cumsum(counts) - counts
+        self.link_n[senders] = counts
+        self._pool_used = at + len(near)
 
     def _make_room(self) -> None:
         """Room for one more transmission: twice the on-air matrix's columns (at least 8, their slots free) where
