@@ -41,7 +41,15 @@ only store what it is given (the world's inboxes and populations do), not
 schedule SimPy events.
 
 Tested against the processes, every fate, delivery, RSSI, time and counter
-and the streams' final states the same (``tests/test_radio_mac_compiled.py``).
+and the streams' final states the same (``tests/test_radio_mac_compiled.py``:
+crowds, CSMA-CA and TinyOS-2 with access failures, capture, full queues,
+host drops, a node switched off and one added with frames on the air, the
+cell grid on a walking field, links drawn again as senders move, backoffs
+that tie to the bit, and a SimPy event at the very time of a frame's start).
+
+Measured (``bench/scale.py``, one core): the 10,000-robot field 0.34-0.41 ->
+0.93 rtf from the start and 0.41 -> 1.05 in the steady state, the saturated
+1,000-robot table 2.07 -> 2.82, in the same invocation.
 """
 
 from __future__ import annotations
