@@ -321,8 +321,8 @@ def _arrive(rows: np.ndarray, d_m: np.ndarray, kept_rows: np.ndarray, kept_db: n
     return found, heard, p_mw, take, taken, interference, lock, lost, bounds
 
 
-def _end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
-         heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray, now: float, locked_tx: np.ndarray,
+def _end(rows: np.ndarray, tx_id: int, heard_n: np.ndarray, heard_tx: np.ndarray, heard_mw: np.ndarray, now: float,
+         locked_tx: np.ndarray,
          last_s: np.ndarray, start_s: np.ndarray, power_mw: np.ndarray,
          interfered: np.ndarray, min_sinr: np.ndarray, log_success: np.ndarray, noise_mw: float, floor_mw: float,
          preamble_s: float, bit_s: float, coefficients: np.ndarray, rates: np.ndarray, zero_sinr: float) -> tuple:
@@ -330,13 +330,6 @@ def _end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air:
            log_success, noise_mw, floor_mw, preamble_s, bit_s, coefficients, rates, zero_sinr)
     out = _finish(rows, tx_id, locked_tx, power_mw, min_sinr, log_success, interfered, noise_mw)
     _unhear(rows, tx_id, heard_n, heard_tx, heard_mw)
-    for k in range(len(rows)):  # off the air: a free column is all zeros
-        air_mw[rows[k], slot] = 0.0
-    q = 0
-    while q < on_air and air_order[1, q] != tx_id:
-        q += 1
-    for j in range(q, on_air - 1):
-        air_order[0, j], air_order[1, j] = air_order[0, j + 1], air_order[1, j + 1]
     return out
 
 
@@ -434,15 +427,13 @@ def lock(rows: np.ndarray, which: np.ndarray, p_mw: np.ndarray, interference: np
           state["min_sinr"])
 
 
-def end(rows: np.ndarray, tx_id: int, slot: int, air_order: np.ndarray, on_air: int, air_mw: np.ndarray,
-        heard: tuple[np.ndarray, np.ndarray, np.ndarray], now: float, state: dict[str, np.ndarray], noise_mw: float,
-        floor_mw: float) -> tuple:
+def end(rows: np.ndarray, tx_id: int, heard: tuple[np.ndarray, np.ndarray, np.ndarray], now: float,
+        state: dict[str, np.ndarray], noise_mw: float, floor_mw: float) -> tuple:
     """Transmission ``tx_id`` ends at ``rows``: each locked row's segment closes with it still on the air, it
-    leaves the air (its column of ``air_mw`` zeroed, its place in ``air_order``'s first ``on_air`` columns
-    closed up), and then ``_finish``."""
+    leaves the lists of what ``rows`` hear, and then ``_finish``."""
     if not _compiled:
         _compile()
-    return _end(rows, tx_id, slot, air_order, on_air, air_mw, *heard, now, state["locked_tx"], state["last_s"],
+    return _end(rows, tx_id, *heard, now, state["locked_tx"], state["last_s"],
                 state["start_s"], state["power_mw"], state["interfered"], state["min_sinr"], state["log_success"],
                 noise_mw, floor_mw, phy.PREAMBLE_BYTES * phy.BYTE_S, 1.0 / phy.BIT_RATE_BPS, COEFFICIENTS, RATES,
                 phy.BER_ZERO_SINR)

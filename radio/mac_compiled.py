@@ -31,7 +31,8 @@ every node, event after event, without Python between them:
 What the loop leaves to Python, outside a run: the network's ``send``
 (host drops, sequence numbers) and the frames' hand-over to hosts, in order,
 each with its own time, at the end of each run (before any SimPy event);
-a sender's links where they are not kept yet; growing the on-air matrix.
+a sender's links where they are not kept yet; more slots, or wider lists of
+what each node hears.
 
 Scope: broadcast frames (a unicast ``send`` raises: ACKs and retries stay
 the processes'), the annex-E error model, no board offsets, no fading, no
@@ -78,8 +79,9 @@ event starts the frame) or on the air (its event ends it)."""
 TINYOS2, CSMA = 0, 1
 
 DONE, NEED_LINKS, NEED_ROOM, OUT_FULL = 0, 1, 2, 3
-"""How a run ends: every event due is done; a sender's links are not kept; the on-air matrix is full; the
-hand-over buffers are full. All but the first are left with nothing changed, to be done again."""
+"""How a run ends: every event due is done; a sender's links are not kept; every slot is taken, or a list of
+what a node hears is full; the hand-over buffers are full. All but the first are left with nothing changed,
+to be done again."""
 
 ENDED, ACCESS_FAILED = 0, 1
 """A record's kind: a frame's end (with its intact copies) or its ``channel_access_failure``."""
@@ -132,16 +134,14 @@ MacArrays = namedtuple("MacArrays", "phase queue q_head q_len limit current kind
 """Each node's MAC by medium row: its phase, its queue (a ring of (frame id, PSDU, airtime) rows), the frame
 it is sending, its backoff state and settings, its backoff stream's state address (and numpy's
 ``next_uint32``), its counters; and the CCA threshold."""
-AirArrays = namedtuple("AirArrays", "air_mw heard_n heard_tx heard_mw order on_air free_slots slot_of slot_tx "
-                                    "tx_rows tx_n transmitting "
-                                    "locked_tx power_mw last_s start_s psdu log_success interfered min_sinr "
-                                    "noise_mw floor_mw capture capture_db sync_db errors_state next_double lost "
-                                    "totals")
-"""The medium: its on-air matrix, each row's list of what it hears on the air and the reception rows
-(``Medium._air_mw``, ``Medium._heard``, ``Medium.rows``), the transmissions
-on the air (``order``: slots and ids in start order; ``on_air``: how many, the free slots, the next id), each
-slot's id and receivers, each sender's slot, the error stream, and the losses counted (by fate and row, and
-in total)."""
+AirArrays = namedtuple("AirArrays", "heard_n heard_tx heard_mw on_air free_slots slot_of slot_tx tx_rows tx_n "
+                                    "transmitting locked_tx power_mw last_s start_s psdu log_success interfered "
+                                    "min_sinr noise_mw floor_mw capture capture_db sync_db errors_state next_double "
+                                    "lost totals")
+"""The medium: each row's list of what it hears on the air and its reception state (``Medium._heard``,
+``Medium.rows``); the transmissions on the air (``on_air``: how many, the free slots, the next id), each
+slot's id and receivers, each sender's slot; the error stream; and the losses counted (by fate and row, and
+in total). (The medium's on-air matrix is the numpy path's: the loop neither reads nor writes it.)"""
 Reach = namedtuple("Reach", "where ids use_grid order sorted_keys origin_x origin_y per cell_m cutoff_m tx_dbm "
                             "gains any_gain loss_per_decade_db reference_loss_db reference_distance_m cutoff_mw "
                             "link_rows link_db link_at link_n zero_links zeros_db")
@@ -357,7 +357,7 @@ def _transmit(row: int, t: float, rows: np.ndarray, d_m: np.ndarray, m: MacArray
     tx_id = a.on_air[2]
     a.on_air[2] += 1
     a.slot_of[row], a.slot_tx[slot], a.tx_n[slot] = slot, tx_id, 0
-    psdu, n_air = np.int64(m.current[row, 1]), a.on_air[0]
+    psdu = np.int64(m.current[row, 1])
     if len(rows):
         if r.zero_links:  # no shadowing: every link 0 dB
             kept_rows, kept_db, by_row = rows, r.zeros_db, True
@@ -379,11 +379,8 @@ def _transmit(row: int, t: float, rows: np.ndarray, d_m: np.ndarray, m: MacArray
             air_compiled._lock(heard, lock, p_mw, interference, tx_id, t, psdu, a.floor_mw, a.locked_tx, a.power_mw,
                                a.last_s, a.start_s, a.psdu, a.log_success, a.interfered, a.min_sinr)
         _count(lost, bounds, 0, a)
-        for k in range(len(heard)):
-            a.air_mw[heard[k], slot] = p_mw[k]
-            a.tx_rows[slot, k] = heard[k]
+        a.tx_rows[slot, :len(heard)] = heard
         a.tx_n[slot] = len(heard)
-    a.order[0, n_air], a.order[1, n_air] = slot, tx_id
     a.on_air[0] += 1
 
 
@@ -403,8 +400,7 @@ def _end(row: int, t: float, m: MacArrays, a: AirArrays, out: HandOver) -> None:
     a.transmitting[row] = False
     slot = a.slot_of[row]
     mine, success, rssi, sinr, hit = air_compiled._end(
-        a.tx_rows[slot, :a.tx_n[slot]], a.slot_tx[slot], slot, a.order, a.on_air[0], a.air_mw, a.heard_n,
-        a.heard_tx, a.heard_mw, t, a.locked_tx,
+        a.tx_rows[slot, :a.tx_n[slot]], a.slot_tx[slot], a.heard_n, a.heard_tx, a.heard_mw, t, a.locked_tx,
         a.last_s, a.start_s, a.power_mw, a.interfered, a.min_sinr, a.log_success, a.noise_mw, a.floor_mw,
         PREAMBLE_S, BIT_S, COEFFICIENTS, RATES, BER_ZERO_SINR)
     a.on_air[0] -= 1
@@ -437,7 +433,7 @@ def _run(limit_t: float, limit_priority: int, limit_e: int, run_e: int, ev: Even
             return DONE, -1
         phase = m.phase[row]
         if phase == TURNAROUND:  # what the start needs first, so that stopping changes nothing
-            if a.on_air[1] == 0 or a.on_air[0] == a.order.shape[1]:
+            if a.on_air[1] == 0:
                 return NEED_ROOM, row
             rows, d_m = _in_range(row, r)
             for k in range(len(rows)):  # (a superset of the rows that will hear it)
@@ -537,7 +533,6 @@ class CompiledMacs:
         self.on_air = np.array([0, 0, 0], np.int64)  # on the air, free slots, the next transmission id
         self.free_slots = zeros_i
         self.slot_tx, self.tx_n, self.tx_rows = zeros_i, zeros_i, np.zeros((0, 0), np.int64)
-        self.air_order = np.zeros((2, 0), np.int64)
         self.records, self.record_t = np.zeros((RECORDS_MAX, 4), np.int64), np.zeros(RECORDS_MAX)
         self.copies, self.copy_rssi = np.zeros(COPIES_MAX, np.int64), np.zeros(COPIES_MAX, np.int64)
         self.copy_sinr, self.out_counts = np.zeros(COPIES_MAX), np.zeros(2, np.int64)
@@ -708,7 +703,7 @@ class CompiledMacs:
 
     def _air(self) -> AirArrays:
         m, c, r = self.medium, self.network.config, self.medium.rows
-        return AirArrays(m._air_mw, *m._heard, self.air_order, self.on_air, self.free_slots, self.slot_of, self.slot_tx,
+        return AirArrays(*m._heard, self.on_air, self.free_slots, self.slot_of, self.slot_tx,
                          self.tx_rows, self.tx_n, r["transmitting"], r["locked_tx"], r["power_mw"], r["last_s"],
                          r["start_s"], r["psdu"], r["log_success"], r["interfered"], r["min_sinr"], m.noise_mw,
                          INTERFERENCE_FLOOR_FACTOR * m.noise_mw, c.capture, c.capture_threshold_db,
@@ -765,33 +760,22 @@ class CompiledMacs:
         self._pool_used = at + len(near)
 
     def _make_room(self) -> None:
-        """Room for one more transmission: twice the on-air matrix's columns (at least 8, their slots free) where
-        it is full, and wider lists of what each row hears (``Medium._room_to_hear``) where one is full."""
+        """Room for one more transmission: twice the slots (at least 8, the new ones free) where every one is
+        taken, and wider lists of what each row hears (``Medium._room_to_hear``) where one is full."""
         self._arrays = None
-        medium = self.medium
-        medium._room_to_hear(np.arange(self._nodes))
-        if self.on_air[1] and self.on_air[0] < self.air_order.shape[1]:
+        self.medium._room_to_hear(np.arange(self._nodes))
+        if self.on_air[1]:
             return
-        old = medium._air_mw
-        slots = max(8, 2 * old.shape[1])
-        grown = np.zeros((old.shape[0], slots))
-        grown[:, :old.shape[1]] = old
-        medium._air_mw = grown
-        order = np.zeros((2, slots), np.int64)
-        order[:, :self.air_order.shape[1]] = self.air_order
-        self.air_order = order
+        old = len(self.slot_tx)
+        slots = max(8, 2 * old)
         rows = np.zeros((slots, max(self._nodes, 1)), np.int64)
-        rows[:self.tx_rows.shape[0], :self.tx_rows.shape[1]] = self.tx_rows
+        rows[:old, :self.tx_rows.shape[1]] = self.tx_rows
         self.tx_rows = rows
-        self.slot_tx = np.concatenate([self.slot_tx, np.zeros(slots - len(self.slot_tx), np.int64)])
-        self.tx_n = np.concatenate([self.tx_n, np.zeros(slots - len(self.tx_n), np.int64)])
-        free = int(self.on_air[1])
-        stack = np.zeros(slots, np.int64)
-        stack[:free] = self.free_slots[:free]
-        new = np.arange(slots - 1, old.shape[1] - 1, -1, dtype=np.int64)  # the lowest slot taken first
-        stack[free:free + len(new)] = new
-        self.free_slots, self.on_air[1] = stack, free + len(new)
-        self._arrays = None
+        self.slot_tx = np.concatenate([self.slot_tx, np.zeros(slots - old, np.int64)])
+        self.tx_n = np.concatenate([self.tx_n, np.zeros(slots - old, np.int64)])
+        self.free_slots = np.zeros(slots, np.int64)  # (room for every slot; none was free)
+        self.free_slots[:slots - old] = np.arange(slots - 1, old - 1, -1)  # the lowest taken first
+        self.on_air[1] = slots - old
 
     def _hand_over(self) -> None:
         """What the run produced, to the network in order: each frame's intact copies (with its own end time)

@@ -29,9 +29,10 @@ node; the per-receiver work is then proportional to the nodes in range, not
 to all nodes.
 
 The transmissions on the air are the columns of an on-air matrix (a row per
-node, the power it receives of each). Where ``radio.air_compiled`` gives
-numpy's floats on this machine (checked once), the received powers, signal
-sums, SINR segments, BER and fates run as compiled loops over it; otherwise
+node, the power it receives of each), and each node keeps a list of those
+that reach it, in start order. Where ``radio.air_compiled`` gives numpy's
+floats on this machine (checked once), the received powers, signal sums
+(over the lists), SINR segments, BER and fates run as compiled loops; otherwise
 (or with ``air_compiled.enabled`` off, or the ``cc2420`` error model) the
 numpy path below does the same arithmetic. The two are tested equal bit for
 bit.
@@ -187,16 +188,14 @@ class Medium:
         self._air = AirNear()
         self._air_mw = np.zeros((8, 0))
         """The on-air matrix: a row per node, a column per transmission on the air (``Transmission.slot``),
-        the power each node receives of each; a free column is all zeros. A node's row is contiguous, as its
-        signal sums read it."""
+        the power each node receives of each; a free column is all zeros. The numpy path's signal sums read it
+        (``Transmission.dense_mw``; the compiled path's read ``_heard``); it is kept either way, so that either
+        path can take over at any moment (tested). The compiled MAC loop neither reads nor writes it."""
         self._free_slots: list[int] = []
         self._heard = (np.zeros(8, np.int64), np.zeros((8, 4), np.int64), np.zeros((8, 4)))
         """Each row's list of the transmissions on the air that reach it, in start order: how many, their ids
         and powers. The compiled kernels sum these (the matrix's row without its zeros, in the same order: the
         same sums) instead of reading a row of the on-air matrix, 8 MB on the field."""
-        self._air_order = np.zeros((2, 8), np.int64)
-        """The slots (row 0) and ids (row 1) of the transmissions on the air, in start order, in its first
-        ``len(self.active)`` columns."""
         self.compiled = (self.air_kernels and air_compiled.enabled and config.error_model == "oqpsk"
                          and air_compiled.equals_numpy())
         """Whether the signal sums, SINR segments and fates run compiled (``radio.air_compiled``: the same
@@ -259,26 +258,10 @@ class Medium:
         tx.slot = self._free_slots.pop()
         tx.dense_mw = self._air_mw[:len(self._order), tx.slot]
 
-    def _on_air_now(self, tx: Transmission) -> None:
-        """``tx`` joins those on the air (after every one on the air already: ids ascend in start order)."""
-        n = len(self.active)
-        if n == self._air_order.shape[1]:
-            self._air_order = np.concatenate([self._air_order, np.zeros_like(self._air_order)], axis=1)
-        self._air_order[:, n] = tx.slot, tx.tx_id
-        self.active[tx.tx_id] = tx
-
     def _off_air(self, tx: Transmission) -> None:
-        n = len(self.active)
-        k = int(np.searchsorted(self._air_order[1, :n], tx.tx_id))
-        self._air_order[:, k:n - 1] = self._air_order[:, k + 1:n]
         del self.active[tx.tx_id]
         self._air_mw[tx.rows, tx.slot] = 0.0  # a free column is all zeros
         self._free_slots.append(tx.slot)
-
-    def _air_slots(self) -> tuple[np.ndarray, np.ndarray]:
-        """The slots and ids of the transmissions on the air, in start order."""
-        n = len(self.active)
-        return self._air_order[0, :n], self._air_order[1, :n]
 
     def use_position_table(self, table: Callable[[], np.ndarray] | None) -> None:
         """Read the positions of the nodes added ``in_table`` from ``table()`` (row i: node i) in one call.
@@ -538,7 +521,7 @@ class Medium:
                     tx.near = (self.positions()[sender], self.cutoff_range_m(frame.source), self._travel_m)
                 self._signals_start(tx)
                 tx.dense_mw[tx.rows] = tx.power_mw
-        self._on_air_now(tx)
+        self.active[tx.tx_id] = tx  # (after every one on the air already: ids ascend in start order)
         if tx.near is not None:
             self._air.add(tx.tx_id, tx, *tx.near)
         yield self.env.timeout(tx.end_s - now)
@@ -687,10 +670,8 @@ class Medium:
         r["transmitting"][self.row_of[tx.frame.source]] = False
         if self.compiled:  # the segments closed with tx still among the signals, tx off the air, and its rows
             mine, success, rssi_array, sinr_array, interfered = air_compiled.end(
-                rows, tx.tx_id, tx.slot, self._air_order, len(self.active), self._air_mw, self._heard, self.env.now, r,
-                self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
-            del self.active[tx.tx_id]
-            self._free_slots.append(tx.slot)
+                rows, tx.tx_id, self._heard, self.env.now, r, self.noise_mw, INTERFERENCE_FLOOR_FACTOR * self.noise_mw)
+            self._off_air(tx)
             if not len(mine):
                 return
             ok = self.errors.random(len(mine)) < success
