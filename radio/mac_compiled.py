@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import ctypes
 import heapq
+import itertools
 import math
 from collections import namedtuple
 from typing import TYPE_CHECKING, Any
@@ -228,6 +229,22 @@ def _enqueue(row: int, t: float, e: int, wake: bool, frame_id: float, psdu: floa
         phase[row] = WOKEN
         _push(Events(heap, counts, ev_t, ev_e, ev_s), row, t, e)
     return True
+
+
+def _enqueue_many(rows: np.ndarray, t: float, first_e: int, frames: np.ndarray, heap: np.ndarray,
+                  counts: np.ndarray, ev_t: np.ndarray, ev_e: np.ndarray, ev_s: np.ndarray, phase: np.ndarray,
+                  queue: np.ndarray, q_head: np.ndarray, q_len: np.ndarray, limit: np.ndarray,
+                  queued: np.ndarray) -> int:
+    """``_enqueue`` of each frame in turn (``frames``: rows of frame id, PSDU, airtime), a waiting node's wake
+    taking the next SimPy id from ``first_e`` on, as one ``_enqueue`` call after another would; returns how many
+    ids were taken."""
+    e = first_e
+    for k in range(len(rows)):
+        wake = phase[rows[k]] == IDLE
+        queued[k] = _enqueue(rows[k], t, e, wake, frames[k, 0], frames[k, 1], frames[k, 2], heap, counts, ev_t,
+                             ev_e, ev_s, phase, queue, q_head, q_len, limit)
+        e += wake
+    return e - first_e
 
 
 def _backoff_s(row: int, congestion: bool, m: MacArrays) -> float:
@@ -461,8 +478,9 @@ def _run(limit_t: float, limit_priority: int, limit_e: int, run_e: int, ev: Even
     return DONE, -1
 
 
-KERNELS = ("_before", "_push", "_pop", "_before_limit", "_enqueue", "_backoff_s", "_next_frame", "_record",
-           "_cca", "_scan", "_within", "_in_range", "_near", "_links_kept", "_transmit", "_count", "_end", "_run")
+KERNELS = ("_before", "_push", "_pop", "_before_limit", "_enqueue", "_enqueue_many", "_backoff_s", "_next_frame",
+           "_record", "_cca", "_scan", "_within", "_in_range", "_near", "_links_kept", "_transmit", "_count", "_end",
+           "_run")
 
 
 def _compile() -> None:
@@ -538,6 +556,7 @@ class CompiledMacs:
         self.copy_sinr, self.out_counts = np.zeros(COPIES_MAX), np.zeros(2, np.int64)
         self.totals = np.zeros(3, np.int64)
         self._zeros_db = np.zeros(0)
+        self._airtimes: dict[int, float] = {}  # (``phy.airtime_s`` by PSDU)
         self._arrays: tuple[Events, MacArrays, AirArrays] | None = None
         self.on_air[2] = self.medium._next_tx
 
@@ -621,6 +640,33 @@ class CompiledMacs:
         self.frames[frame.frame_id] = frame
         self._arm()
         return True
+
+    def enqueue_many(self, frames: list[Frame]) -> list[bool]:
+        """``enqueue`` of each frame in turn, in one compiled call (a population's tick sends hundreds)."""
+        self._sync()
+        if not frames:
+            return []
+        row_of, airtimes = self.medium.row_of, self._airtimes
+        rows = np.array([row_of[frame.source] for frame in frames], np.int64)
+        table = np.empty((len(frames), 3))
+        for k, frame in enumerate(frames):
+            psdu = frame.psdu
+            airtime = airtimes.get(psdu)
+            if airtime is None:
+                airtime = airtimes[psdu] = phy.airtime_s(psdu)
+            table[k] = frame.frame_id, psdu, airtime
+        queued = np.zeros(len(frames), bool)
+        env = self.env
+        first = next(env._eid)
+        taken = _enqueue_many(rows, env.now, first, table, self.heap, self.counts, self.ev_t, self.ev_e, self.ev_s,
+                              self.phase, self.queue, self.q_head, self.q_len, self.limit, queued)
+        env._eid = itertools.count(first + taken)  # (SimPy's counter, as ``taken`` calls of ``next`` leave it)
+        kept = queued.tolist()
+        for frame, ok in zip(frames, kept, strict=True):
+            if ok:
+                self.frames[frame.frame_id] = frame
+        self._arm()
+        return kept
 
     # --- SimPy -------------------------------------------------------------------------------------
     def _arm(self) -> None:

@@ -9,7 +9,7 @@ the callables it is given, and imports nothing of the simulator.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -154,6 +154,36 @@ class RadioNetwork:
     def send(self, source: int, payload: bytes, destination: int = BROADCAST) -> None:
         for listener in self.send_listeners:
             listener(source, payload, destination)
+        frame = self._framed(source, payload, destination)
+        if frame is None:
+            return
+        if self.loop is not None:
+            if not self.loop.enqueue(frame):
+                self._on_sender_fate(frame, -1, "host_drop")
+            return
+        self.macs[source].enqueue(frame)
+
+    def send_many(self, sources: Sequence[int], payloads: Sequence[bytes], destinations: Sequence[int]) -> None:
+        """``send`` of each frame in turn (a population's tick): the same frames, draws and counts, and with the
+        compiled MAC loop one call fills every queue."""
+        if self.loop is None or self.send_listeners:
+            for source, payload, destination in zip(sources, payloads, destinations, strict=True):
+                self.send(source, payload, destination)
+            return
+        frames = []
+        try:
+            for source, payload, destination in zip(sources, payloads, destinations, strict=True):
+                frame = self._framed(source, payload, destination)
+                if frame is not None:
+                    frames.append(frame)
+        finally:  # (what came before a refused payload is sent, as ``send`` by ``send`` would)
+            for frame, queued in zip(frames, self.loop.enqueue_many(frames), strict=True):
+                if not queued:
+                    self._on_sender_fate(frame, -1, "host_drop")
+
+    def _framed(self, source: int, payload: bytes, destination: int) -> Frame | None:
+        """``payload`` checked, numbered and counted as ``source``'s next frame; None: not for its MAC (the
+        node is off, or its host dropped it)."""
         cfg = self.node_config[source]
         size = len(payload)
         if size > cfg.payload_limit_bytes:
@@ -163,19 +193,15 @@ class RadioNetwork:
             raise ValueError(f"node {source} sent a unicast frame, but mac_loop = 'compiled' sends broadcasts only; "
                              "use mac_loop = 'processes' for unicast (ACKs and retries)")
         if not self.enabled[source]:
-            return
+            return None
         self._seq[source] += 1
-        f = Frame(self._frame_ids, source, destination, bytes(payload), seq=self._seq[source] & 0xFF)
+        frame = Frame(self._frame_ids, source, destination, bytes(payload), seq=self._seq[source] & 0xFF)
         self._frame_ids += 1
         self.counters[source].sent += 1
         if cfg.tx_host_drop_prob and self.host.random() < cfg.tx_host_drop_prob:
-            self._on_sender_fate(f, -1, "host_drop")
-            return
-        if self.loop is not None:
-            if not self.loop.enqueue(f):
-                self._on_sender_fate(f, -1, "host_drop")
-            return
-        self.macs[source].enqueue(f)
+            self._on_sender_fate(frame, -1, "host_drop")
+            return None
+        return frame
 
     # --- bookkeeping ---------------------------------------------------------------
     def _log(self, frame: Frame, receiver: int, fate: str, rssi_dbm: float | None, sinr_db: float | None) -> None:

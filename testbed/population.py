@@ -202,14 +202,15 @@ class Population:
             sensed = clock()
             action = self.agent.step(obs)
             self._command(action.wheels)
-            alive = world.drives.enabled[self.drive_rows] if action.tx else None  # a dead robot's is disabled
-            for row, frame in action.tx:
-                if not alive[row]:
-                    continue
+            if action.tx:
+                alive = world.drives.enabled[self.drive_rows].tolist()  # a dead robot's is disabled
+                sent = [(row, frame) for row, frame in action.tx if alive[row]]
                 if world.radio is None:
-                    world.unsent_frames += 1
+                    world.unsent_frames += len(sent)
                 else:
-                    world.radio.send(int(self.ids[row]), frame.payload, frame.destination)
+                    ids = self.ids
+                    world.radio.send_many([int(ids[row]) for row, _ in sent], [frame.payload for _, frame in sent],
+                                          [frame.destination for _, frame in sent])
             done = clock()
             self.timing_s["sensors"] += sensed - start
             self.timing_s["agents"] += done - sensed

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextvars import ContextVar
 from dataclasses import replace
 from typing import Any, Protocol
@@ -49,6 +49,8 @@ class Radio(Protocol):
     bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, np.ndarray, float], None]] | None
 
     def send(self, source: int, payload: bytes, destination: int) -> None: ...
+
+    def send_many(self, sources: Sequence[int], payloads: Sequence[bytes], destinations: Sequence[int]) -> None: ...
 
     def add_node(self, node_id: int, position: Callable[[], tuple[float, float, float]],
                  in_table: bool = False) -> None: ...
