@@ -99,6 +99,7 @@ from testbed import (  # noqa: E402
     floor_compiled,
     population_sensing_compiled,
     proximity_compiled,
+    raycast,
     raycast_compiled,
 )
 from testbed.placement import random_poses  # noqa: E402
@@ -269,20 +270,27 @@ def physics_step_ms(n: int, steps: int = 50) -> tuple[float, float, float, float
     return tuple(out)
 
 
-def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float]:
-    """Wall ms for one IR sweep of every robot: batched ray casts against pymunk queries per ray."""
+def ray_cast_ratio(n: int, sweeps: int = 5) -> tuple[float, float, float]:
+    """Wall ms for one IR sweep of every robot: the population's (compiled), the numpy sweep on the same poses
+    (``testbed.raycast``: its k-d tree), and pymunk queries per ray."""
     world, population, _ = build(n, "population", False)
     population.proximity_distances_m()  # the compiled sweep loads on its first call
     start = time.perf_counter()
     for _ in range(sweeps):
         population.proximity_distances_m()
     batched = (time.perf_counter() - start) / sweeps * 1000
+    args = (population._all_poses(), population.radii_m, population.offsets_m, population.angles_rad,
+            population.platform.proximity_table[-1][0], population.walls)
+    start = time.perf_counter()
+    for _ in range(sweeps):
+        raycast.ray_distances_m(*args)
+    numpy_sweep = (time.perf_counter() - start) / sweeps * 1000
     start = time.perf_counter()
     for _ in range(sweeps):
         for r in world.robots:
             r.proximity.distances_m(world.space, r.body, r.query_filter)
     reference = (time.perf_counter() - start) / sweeps * 1000
-    return batched, reference
+    return batched, numpy_sweep, reference
 
 
 def main() -> None:
@@ -329,13 +337,14 @@ def main() -> None:
               f"joint per-robot {reference:.3f} ms; joint/explicit {min(batched, reference) / explicit:.2f}, "
               f"per-robot/batched {reference / batched:.2f}; explicit in numpy {numpy_step:.3f} ms, "
               f"numpy/compiled {numpy_step / explicit:.2f}")
-        batched, reference = ray_cast_ratio(n, sweeps=max(2, min(20, 20000 // n)))
+        batched, numpy_sweep, reference = ray_cast_ratio(n, sweeps=max(2, min(20, 20000 // n)))
         print(f"  N={n:>5} IR sweep: batched {batched:.3f} ms, pymunk per ray {reference:.3f} ms, "
-              f"ratio {reference / batched:.2f}")
+              f"ratio {reference / batched:.2f}; numpy's k-d tree sweep {numpy_sweep:.3f} ms, "
+              f"numpy/compiled {numpy_sweep / batched:.2f}")
         per = [r for r in rows if r["n"] == n and not r["radio"]]
         if len(per) == 2:
             print(f"  N={n:>5} whole run, population / per-robot rtf ratio {per[0]['rtf'] / per[1]['rtf']:.2f}")
-        if raycast_compiled.use_for(n):
+        if raycast_compiled.use_for(n) and n <= raycast_compiled.MAX_ROBOTS:
             off = subprocess_one(n, "population", False, per[0]["duration_s"], ("compiled",))
             print(f"  N={n:>5} whole run, radio off: compiled sweep and drive (numba) rtf {per[0]['rtf']:.2f}, "
                   f"numpy {off['rtf']:.2f}, ratio {per[0]['rtf'] / off['rtf']:.2f}")

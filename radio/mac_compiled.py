@@ -67,7 +67,7 @@ import simpy
 
 from radio import air_compiled, phy, range_query_compiled
 from radio.config import RadioConfig
-from radio.mac import JIFFY_S
+from radio.mac import BROADCAST, JIFFY_S
 from radio.medium import INTERFERENCE_FLOOR_FACTOR, LINK_MARGIN_M, LINK_ROWS_MAX, Frame
 
 if TYPE_CHECKING:
@@ -876,6 +876,7 @@ def warm() -> None:
         for node in (0, 1, 2, 0):
             network.send(node, bytes(10))
             yield env.timeout(0.0005)
+        network.send_many((1, 2), (bytes(5), bytes(7)), (BROADCAST, BROADCAST))
     env.process(send())
     env.run(0.1)
     loop = network.loop

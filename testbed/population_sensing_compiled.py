@@ -114,10 +114,12 @@ def kit_of(population: Any) -> np.ndarray:
 
 def applies(population: Any) -> bool:
     """Whether the one call gives ``population``'s readings: every kernel on, a sweep small enough to run
-    compiled, no shapes but robots and walls for the rays, and the arena's own floor."""
+    compiled by all pairs (``raycast_compiled.MAX_ROBOTS``), no shapes but robots and walls for the rays, and the
+    arena's own floor."""
     world = population.world
     arena = world.arena
-    return (enabled and raycast_compiled.use_for(len(world.robots)) and proximity_compiled.enabled
+    return (enabled and raycast_compiled.use_for(len(world.robots))
+            and len(world.robots) <= raycast_compiled.MAX_ROBOTS and proximity_compiled.enabled
             and floor_compiled.enabled and encoders_compiled.enabled and not (arena.obstacles or arena.movables)
             and type(arena).floor_reflectance is Arena.floor_reflectance)
 

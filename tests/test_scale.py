@@ -53,8 +53,26 @@ def test_the_compiled_sweep_is_the_numpy_sweep_float_for_float():
             EPUCK.proximity_table[-1][0], population.walls)
     compiled, reference = raycast_compiled.ray_distances_m(*args), raycast.ray_distances_m(*args)
     assert np.isfinite(reference).sum() > 40 and np.array_equal(compiled, reference)
-    assert raycast_compiled.use_for(raycast_compiled.MAX_ROBOTS) and not raycast_compiled.use_for(
-        raycast_compiled.MAX_ROBOTS + 1)
+
+
+def test_the_compiled_grid_sweep_is_the_numpy_sweep_float_for_float():
+    """Past ``MAX_ROBOTS`` the compiled sweep finds its discs in a cell grid: a crowded table (robots in
+    contact, walls) and a sparse field, where most cells would be empty."""
+    from testbed import raycast
+
+    for area_m, n, hits in (((2.4, 1.6), 400, 100), ((60.0, 5.0), 300, 10)):
+        world = World(Arena(area_m=area_m), 2, drive_model="explicit")
+        for p in random_poses(n, (0, 0, *area_m), EPUCK.radius_m, np.random.default_rng(3), clearance_m=0.001):
+            world.add_robot(EPUCK, p)
+        population = world.add_population("epuck", world.robots, RandomWalkPopulation(),
+                                          {"beacon_period_s": math.inf})
+        population.proximity_distances_m()  # sets the radii
+        poses = np.column_stack([world.bodies.positions(), world.bodies.angles()])
+        args = (poses, population.radii_m, population.offsets_m, population.angles_rad,
+                EPUCK.proximity_table[-1][0], population.walls)
+        compiled, reference = raycast_compiled.ray_distances_m(*args), raycast.ray_distances_m(*args)
+        assert len(poses) > raycast_compiled.MAX_ROBOTS and np.isfinite(reference).sum() > hits
+        assert np.array_equal(compiled, reference)
 
 
 @pytest.mark.parametrize("n", [30, 200])
@@ -74,7 +92,7 @@ def test_the_compiled_explicit_drive_step_is_the_numpy_step_bit_for_bit(n, monke
         for p in poses:
             world.add_robot(EPUCK, p)
         assert drive_compiled.use_for(len(world.robots)) == compiled
-        assert raycast_compiled.use_for(len(world.robots)) == (compiled and n <= raycast_compiled.MAX_ROBOTS)
+        assert raycast_compiled.use_for(len(world.robots)) == compiled
         for i, r in enumerate(world.robots):
             r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
         world.robots[3].stop()
