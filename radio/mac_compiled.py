@@ -60,6 +60,7 @@ import heapq
 import itertools
 import math
 from collections import namedtuple
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -836,6 +837,9 @@ class CompiledMacs:
             received += np.bincount(self.copies[:copies], minlength=len(received))
             network.fates[("data", "received")] += copies
         ids = self.medium.node_ids()
+        if receive_many is not None and network.frames_receiver is not None:
+            self._hand_over_in_one_call(network.frames_receiver, ids)
+            return
         for (kind, frame_id, at, n), t_s in zip(records[:count].tolist(), self.record_t[:count].tolist(),
                                                 strict=True):
             frame = self.frames.pop(frame_id)
@@ -847,10 +851,34 @@ class CompiledMacs:
             elif n:
                 network._on_frames(frame, self.copies[at:at + n].copy(), self.copy_rssi[at:at + n].copy(),
                                    self.copy_sinr[at:at + n].copy(), t_s)
+        self._handed_over()
+
+    def _hand_over_in_one_call(self, receive_frames: Callable, ids: np.ndarray) -> None:
+        """``_hand_over`` where the copies go to a ``frames_receiver``: the run's in one call (each frame's
+        copies follow the last frame's in the buffers), the access failures counted first."""
+        network, count, copies = self.network, int(self.out_counts[0]), int(self.out_counts[1])
+        sizes, payloads, sources, times = [], [], [], []
+        for (kind, frame_id, _, n), t_s in zip(self.records[:count].tolist(), self.record_t[:count].tolist(),
+                                               strict=True):
+            frame = self.frames.pop(frame_id)
+            if kind == ACCESS_FAILED:
+                network._on_sender_fate(frame, -1, "channel_access_failure")
+            elif n:
+                sizes.append(n)
+                payloads.append(frame.payload)
+                sources.append(frame.source)
+                times.append(t_s)
+        if sizes:
+            receive_frames(ids[self.copies[:copies]], np.array(sizes, np.int64), payloads,
+                           np.array(sources, np.int64), self.copy_rssi[:copies].copy(), np.array(times))
+        self._handed_over()
+
+    def _handed_over(self) -> None:
+        """The buffers emptied, and the losses' totals to the network."""
         self.out_counts[:] = 0
         for fate, total in zip(("busy", "collision", "noise"), self.totals.tolist(), strict=True):
             if total:
-                network.fates[("data", fate)] += total
+                self.network.fates[("data", fate)] += total
         self.totals[:] = 0
 
 

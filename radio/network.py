@@ -95,6 +95,11 @@ class RadioNetwork:
         self.bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, np.ndarray, float], None]] | None = None
         """(``on_receive``, ``receive_many(nodes, payload, source, rssi_dbm, t_s)``): a broadcast's intact
         copies go to ``receive_many`` in one call, while ``on_receive`` is still the first."""
+        self.frames_receiver: Callable[[np.ndarray, np.ndarray, list[bytes], np.ndarray, np.ndarray, np.ndarray],
+                                       None] | None = None
+        """``receive_frames(nodes, sizes, payloads, sources, rssi_dbm, t_s)``: many broadcasts' intact copies in
+        one call, ``sizes[k]`` of them for frame k, where ``receive_many`` would take each frame's (the compiled
+        MAC loop hands a run's over so)."""
         self.receive_listeners: list[Callable[[int, bytes, int, float, float], None]] = []
         """Called like ``on_receive`` with every frame handed to a host, after it: what a scenario counts
         (the lamp's tracker packets) listens here rather than wrapping the network."""

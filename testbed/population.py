@@ -67,7 +67,8 @@ class Population:
         self.row_by_id = np.full(int(self.ids.max()) + 1, -1, np.int64)
         """Robot id -> its row here (-1: not in this population), for the frames it receives."""
         self.row_by_id[self.ids] = np.arange(len(self.ids))
-        self._pending: list[tuple[list[int], bytes, int, list[float], float]] = []
+        self._pending: list[tuple] = []
+        """What ``receive`` and ``receive_frames`` were given since the last tick, in order."""
         self.sensing_kit: tuple[np.ndarray, bool] | None = None
         """The constants ``population_sensing_compiled`` packs, made at the first tick (and its noise flag)."""
         world.join_population(self, self.robots)
@@ -162,19 +163,40 @@ class Population:
                 rssi_dbm: list[float] | np.ndarray, t_s: float) -> None:
         """One frame's copies at some of this population's robots (``World.deliver`` and the radio's bulk
         path): kept as they came, made into arrays at the next tick."""
-        self._pending.append((robot_ids, payload, source, rssi_dbm, t_s))
+        self._pending.append((robot_ids, None, payload, source, rssi_dbm, t_s))
+
+    def receive_frames(self, robot_ids: np.ndarray, sizes: np.ndarray, payloads: list[bytes], sources: np.ndarray,
+                       rssi_dbm: np.ndarray, t_s: np.ndarray) -> None:
+        """Many frames' copies, frame after frame (``sizes[k]`` of ``robot_ids`` for frame k): ``receive`` of
+        each, kept as one chunk."""
+        self._pending.append((robot_ids, sizes, payloads, sources, rssi_dbm, t_s))
 
     def collect_rx(self) -> RxBatch | None:
         """The frames received since the last tick, in the order they arrived (None: none)."""
         if not self._pending:
             return None
         pending, self._pending = self._pending, []
-        sizes = np.array([len(ids) for ids, *_ in pending])
-        robot = self.row_by_id[np.concatenate([np.asarray(ids, np.int64) for ids, *_ in pending])]
-        return RxBatch(len(self.ids), robot, np.repeat([p[2] for p in pending], sizes),
-                       np.concatenate([np.asarray(p[3], float) for p in pending]),
-                       np.repeat([p[4] for p in pending], sizes), np.repeat(np.arange(len(pending)), sizes),
-                       tuple(p[1] for p in pending))
+        sizes: list[int] = []
+        payloads: list[bytes] = []
+        sources: list[int] = []
+        times: list[float] = []
+        for ids, size, payload, source, _, t_s in pending:
+            if size is None:  # one frame (``receive``)
+                sizes.append(len(ids))
+                payloads.append(payload)
+                sources.append(source)
+                times.append(t_s)
+            else:
+                sizes.extend(size.tolist())
+                payloads.extend(payload)
+                sources.extend(source.tolist())
+                times.extend(t_s.tolist())
+        counts = np.array(sizes, np.int64)
+        robot = self.row_by_id[np.concatenate([np.asarray(entry[0], np.int64) for entry in pending])]
+        return RxBatch(len(self.ids), robot, np.repeat(np.array(sources, np.int64), counts),
+                       np.concatenate([np.asarray(entry[4], float) for entry in pending]),
+                       np.repeat(np.array(times, float), counts), np.repeat(np.arange(len(counts)), counts),
+                       tuple(payloads))
 
     # --- the tick -----------------------------------------------------------------------
     def _command(self, wheels_rad_s: Any) -> None:

@@ -47,6 +47,7 @@ class Radio(Protocol):
 
     on_receive: Callable[[int, bytes, int, float, float], None]
     bulk_receiver: tuple[Callable, Callable[[np.ndarray, bytes, int, np.ndarray, float], None]] | None
+    frames_receiver: Callable[[np.ndarray, np.ndarray, list[bytes], np.ndarray, np.ndarray, np.ndarray], None] | None
 
     def send(self, source: int, payload: bytes, destination: int) -> None: ...
 
@@ -135,6 +136,7 @@ class World:
         self.radio, self.antenna_height_m = radio, antenna_height_m
         radio.on_receive = self._receive
         radio.bulk_receiver = (self._receive, self._receive_many) if self.bulk_rx else None
+        radio.frames_receiver = self._receive_frames if self.bulk_rx else None
         radio.use_position_table(self._radio_positions)
         for robot in self.robots:
             self._join_radio(robot)
@@ -200,6 +202,19 @@ class World:
             mine = group == index
             if mine.any():
                 population.receive(nodes[mine], payload, source, rssi_dbm[mine], t_s)
+
+    def _receive_frames(self, nodes: np.ndarray, sizes: np.ndarray, payloads: list[bytes], sources: np.ndarray,
+                        rssi_dbm: np.ndarray, t_s: np.ndarray) -> None:
+        """Many broadcasts' intact copies, frame after frame (``sizes[k]`` of ``nodes`` and ``rssi_dbm`` for
+        frame k): ``_receive_many`` of each, but in one chunk where one population holds every robot."""
+        populations, member, one = self._delivery_rows()
+        if one and nodes.max() < len(member):
+            populations[0].receive_frames(nodes, sizes, payloads, sources, rssi_dbm, t_s)
+            return
+        at = 0
+        for size, payload, source, t in zip(sizes.tolist(), payloads, sources.tolist(), t_s.tolist(), strict=True):
+            self._receive_many(nodes[at:at + size], payload, source, rssi_dbm[at:at + size], t)
+            at += size
 
     def _delivery_rows(self) -> tuple[list[Any], np.ndarray, bool]:
         """The populations, each robot's (its index there; -1: an agent of its own, -2: stopped), and

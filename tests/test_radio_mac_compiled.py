@@ -124,7 +124,8 @@ def test_the_loop_keeps_links_near_each_sender_on_a_large_network_and_draws_them
 
 def field_world(mac_loop, n=150, seed=2):
     """The scale scenario's robots on a small field (bench/scale.py's power and density), random walking and
-    beaconing at 1 Hz, their copies logged as the population receives them."""
+    beaconing at 1 Hz, their copies logged as the agent gets them (each tick's ``RxBatch``: the processes hand
+    them over frame by frame, the loop a run's in one call)."""
     area_m = math.sqrt(n / 0.0538)
     world = World(Arena(area_m=(area_m, area_m)), seed)
     network = RadioNetwork(world.env, RadioConfig(tx_power_dbm=-25.0), world.streams.get, mac_loop=mac_loop)
@@ -133,10 +134,15 @@ def field_world(mac_loop, n=150, seed=2):
     robots = [world.add_robot(EPUCK, pose) for pose in poses]
     population = world.add_population("epuck", robots, RandomWalkPopulation(), {"beacon_period_s": 1.0})
     received = []
-    keep = population.receive
-    population.receive = lambda ids, payload, source, rssi, t: (
-        received.append((np.asarray(ids).tolist(), payload, source, np.asarray(rssi).tolist(), t)),
-        keep(ids, payload, source, rssi, t))
+    collect = population.collect_rx
+
+    def collect_rx():
+        batch = collect()
+        if batch is not None:
+            received.append((batch.robots, batch.robot.tolist(), batch.source.tolist(), batch.rssi_dbm.tolist(),
+                             batch.t_s.tolist(), batch.payload.tolist(), batch.payloads))
+        return batch
+    population.collect_rx = collect_rx
     return world, network, received
 
 
@@ -150,7 +156,7 @@ def test_a_world_on_the_compiled_loop_runs_as_on_the_processes():
         runs.append((received, dict(network.fates), world.bodies.poses().tobytes(), network.loop is not None))
     (received_p, fates_p, poses_p, loop_p), (received_c, fates_c, poses_c, loop_c) = runs
     assert loop_c and not loop_p
-    assert len(received_c) > 100 and fates_c[("data", "received")] > 1000
+    assert len(received_c) > 40 and fates_c[("data", "received")] > 1000
     assert received_c == received_p
     assert fates_c == fates_p
     assert poses_c == poses_p
