@@ -33,7 +33,7 @@ def _interp(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
         return x
     if x < xp[0]:
         return fp[0]
-    if x > xp[n - 1]:
+    if x >= xp[n - 1]:  # (at the last point the search below ends there too: most rays see nothing)
         return fp[n - 1]
     lo, hi = 0, n  # the largest j with xp[j] <= x, as binary_search_with_guess returns
     while lo < hi:
