@@ -292,3 +292,19 @@ def test_the_compiled_range_query_is_the_grid_query_bit_for_bit():
             found += len(compiled_rows)
     assert checked > 150 and found > 1000
 
+
+
+def test_the_cell_grid_orders_rows_by_cell_and_row_with_few_cells_and_with_many():
+    """Under 65,536 cells the grid sorts 16-bit keys (numpy's radix sort), else the keys as they are: either
+    way each cell's rows in row order, cells in key order."""
+    from radio.neighbours import CellGrid
+    rng = np.random.default_rng(5)
+    for side_m, cell_m in ((100.0, 5.0), (3000.0, 5.0)):  # about 400 cells; about 360,000
+        xy = rng.uniform(0, side_m, (5000, 2))
+        xy[:50] = xy[50]  # rows sharing a cell
+        grid = CellGrid(xy, cell_m)
+        cells = np.floor(xy / cell_m).astype(np.int64) - grid.origin
+        keys = cells[:, 0] * grid.rows_per_column + cells[:, 1]
+        assert (int(keys.max()) < 2 ** 16) == (side_m < 1000)
+        assert grid.order.tolist() == sorted(range(len(xy)), key=lambda row: (keys[row], row))
+        assert grid.sorted_keys.tolist() == sorted(keys.tolist())
