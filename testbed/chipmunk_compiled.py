@@ -17,7 +17,12 @@ stop and the table's own path runs. ``steps`` makes a run of such steps,
 each followed by Chipmunk's ``cpSpaceStep`` (called by its address, where
 the world found that pymunk's ``Space.step`` would do nothing more), one
 call: between a population's ticks nothing else happens, and the Python
-around each step cost more than the step.
+around each step cost more than the step. ``joint_steps`` does the same for
+the joint drive robot by robot (``World._drive_each``, the lamp's): the
+control velocities from the headings, each control body set where they
+changed by Chipmunk's own ``cpBodySetVelocity`` and
+``cpBodySetAngularVelocity`` (pymunk's properties call just these), the
+step, the read and the odometer; a lamp physics event 33 us -> 26.
 
 Chipmunk's ``cpSpaceEachBody`` and pymunk's iterators are C functions of
 pymunk's own extension; the kernel takes their addresses as integers and
@@ -35,6 +40,7 @@ fails on a stale copy that computes other floats).
 
 from __future__ import annotations
 
+import platform
 from typing import Any
 
 import numpy as np
@@ -43,15 +49,17 @@ from pymunk._chipmunk import ffi, lib
 from testbed import drive_compiled
 
 
-def _addresses() -> tuple[int, int, int, int] | None:
-    """The addresses of Chipmunk's body iteration, of pymunk's batch get and set iterators and of Chipmunk's
-    step, where pymunk's batch structs are laid out as this module reads them (a count first, as an int32;
-    8-byte floats and ids): checked, not assumed, since they are pymunk's own (its 7.x); else None."""
+def _addresses() -> tuple[int, int, int, int, int, int] | None:
+    """The addresses of Chipmunk's body iteration, of pymunk's batch get and set iterators, of Chipmunk's
+    step and of its body velocity setters, where pymunk's batch structs are laid out as this module reads them
+    (a count first, as an int32; 8-byte floats and ids): checked, not assumed, since they are pymunk's own (its
+    7.x); else None."""
     try:
         laid_out = (ffi.offsetof("pmFloatArray", "num") == 0 and ffi.offsetof("pmIntArray", "num") == 0
-                    and ffi.sizeof("int") == 4 and ffi.sizeof("cpFloat") == 8 and ffi.sizeof("uintptr_t") == 8)
+                    and ffi.sizeof("int") == 4 and ffi.sizeof("cpFloat") == 8 and ffi.sizeof("uintptr_t") == 8
+                    and ffi.sizeof("cpVect") == 16)
         names = ("cpSpaceEachBody", "pmSpaceBodyGetIteratorFuncBatched", "pmSpaceBodySetIteratorFuncBatched",
-                 "cpSpaceStep")
+                 "cpSpaceStep", "cpBodySetVelocity", "cpBodySetAngularVelocity")
         addresses = tuple(int(ffi.cast("uintptr_t", ffi.addressof(lib, name))) for name in names)
     except (AttributeError, TypeError, ffi.error):
         return None
@@ -59,9 +67,14 @@ def _addresses() -> tuple[int, int, int, int] | None:
 
 
 _found = _addresses()
-EACH_BODY, GET, SET, SPACE_STEP = _found or (0, 0, 0, 0)
+EACH_BODY, GET, SET, SPACE_STEP, SET_VELOCITY, SET_ANGULAR_VELOCITY = _found or (0, 0, 0, 0, 0, 0)
 available = _found is not None
 """Whether pymunk's batch structs are as this module reads them."""
+VECTORS_BY_VALUE = platform.system() != "Windows" and platform.machine().lower() in ("x86_64", "amd64", "aarch64",
+                                                                                     "arm64")
+"""Whether a ``cpVect`` argument (two doubles, by value) is passed as two doubles, as ``_call_vect`` passes it:
+so on x86-64 (System V: two SSE registers) and on 64-bit ARM (a homogeneous aggregate: two FP registers), not
+on Windows (by reference). Only there do the joint drive's steps set control bodies from compiled code."""
 enabled = available
 """Whether body reads and the explicit drive's step take their one call where it applies (and the table lends
 arrays for it); benchmarks turn it off."""
@@ -71,8 +84,9 @@ _compiled = False
 
 def _call_intrinsics() -> tuple[Any, Any]:
     """``_call(function, a, b, c)``: call the C function at address ``function`` (``void f(void *, void *,
-    void *)``) with three addresses; ``_call_step(function, a, x)``: one of ``void f(void *, double)``. Made at
-    the first compile, so that importing this module loads no numba."""
+    void *)``) with three addresses; ``_call_step(function, a, x)``: one of ``void f(void *, double)``;
+    ``_call_vect(function, a, x, y)``: one of ``void f(void *, cpVect)`` (see ``VECTORS_BY_VALUE``). Made at the
+    first compile, so that importing this module loads no numba."""
     from llvmlite import ir
     from numba import types
     from numba.extending import intrinsic
@@ -94,11 +108,17 @@ def _call_intrinsics() -> tuple[Any, Any]:
     def call_step(typingctx: Any, function: Any, a: Any, x: Any) -> tuple[Any, Any]:
         return types.void(types.uintp, types.uintp, types.float64), calling((types.uintp, types.float64))
 
-    return call, call_step
+    @intrinsic
+    def call_vect(typingctx: Any, function: Any, a: Any, x: Any, y: Any) -> tuple[Any, Any]:
+        return (types.void(types.uintp, types.uintp, types.float64, types.float64),
+                calling((types.uintp, types.float64, types.float64)))
+
+    return call, call_step, call_vect
 
 
 _call: Any = None
 _call_step: Any = None
+_call_vect: Any = None
 
 
 def _read(each_body: int, get: int, space: int, get_data: int, get_floats: np.ndarray, get_ints: np.ndarray,
@@ -165,21 +185,53 @@ def _explicit_steps(each_body: int, get: int, set_: int, space_step: int, count:
     return count
 
 
+def _joint_steps(each_body: int, get: int, space_step: int, set_velocity: int, set_angular_velocity: int,
+                 count: int, space: int, get_data: int, get_floats: np.ndarray, get_ints: np.ndarray,
+                 floats: np.ndarray, ints: np.ndarray, ids: np.ndarray, before: np.ndarray, state: np.ndarray,
+                 rows: np.ndarray, cols: np.ndarray, centres: np.ndarray, headings: np.ndarray, wheels: np.ndarray,
+                 enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, written: np.ndarray,
+                 controls: np.ndarray, wheel_angle: np.ndarray, odometer: np.ndarray, dt: float) -> int:
+    """Up to ``count`` steps of the joint drive (``World._drive_each``'s): from the headings in ``before`` (the
+    state after the last step), each robot's control velocities (``drive_compiled._joint``'s), its control body
+    (at address ``controls[i]``) set by Chipmunk's setters where they changed, as pymunk's properties set it,
+    robot by robot; Chipmunk's step; a read into ``state``; the odometer (``drive_compiled._odometer``). The
+    steps whose read found the bodies it knows."""
+    now = before
+    for k in range(count):
+        for i in range(rows.shape[0]):
+            left, right, vx, vy, w = drive_compiled._commanded(i, now[rows[i], cols[0]], wheels, enabled,
+                                                               wheel_radius, axle)
+            if vx != written[i, 0] or vy != written[i, 1] or w != written[i, 2]:
+                written[i, 0], written[i, 1], written[i, 2] = vx, vy, w
+                _call_vect(set_velocity, controls[i], vx, vy)
+                _call_step(set_angular_velocity, controls[i], w)
+            wheel_angle[i, 0] += left * dt
+            wheel_angle[i, 1] += right * dt
+        _call_step(space_step, space, dt)
+        if not _read(each_body, get, space, get_data, get_floats, get_ints, floats, ints, ids, state, rows, cols,
+                     centres, headings):
+            return k
+        drive_compiled._odometer(state, rows, cols[1], odometer, dt)
+        now = state
+    return count
+
+
 def _compile() -> None:
-    global _call, _call_step, _read, _explicit, _explicit_steps, _compiled
+    global _call, _call_step, _call_vect, _read, _explicit, _explicit_steps, _joint_steps, _compiled
     from numba import njit
 
-    _call, _call_step = _call_intrinsics()
+    _call, _call_step, _call_vect = _call_intrinsics()
     if not drive_compiled._compiled:
         drive_compiled._compile()
     _read = njit(cache=True)(_read)  # first: _explicit calls it by its global name
     _explicit = njit(cache=True)(_explicit)
     _explicit_steps = njit(cache=True)(_explicit_steps)
+    _joint_steps = njit(cache=True)(_joint_steps)
     _compiled = True
 
 
 def _warm_call() -> None:
-    """A read, and a read, drive and push, of a space with one body."""
+    """A read, a read, drive and push, a run of them, and a joint drive step, of a space with one body."""
     import pymunk
 
     from testbed.bodies import BodyTable
@@ -197,6 +249,9 @@ def _warm_call() -> None:
     step(table, arrays, 0.01, np.zeros(1), 0)
     read(table)
     steps(table, arrays, 0.01, np.zeros(1), 1, 2)
+    control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)  # (a control body outside the space)
+    joint_steps(table, arrays, np.array([int(ffi.cast("uintptr_t", control._body))], np.uintp), np.full((1, 3), np.nan),
+                0.01, np.zeros(1), 3, 1)
 
 
 def warm() -> None:
@@ -237,6 +292,32 @@ def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_inde
     ``_space_steps_directly``). Collision callbacks run inside it as they do under ``Space.step``; they must not
     add or remove bodies (the world's only count), so only the first read can find bodies it does not know."""
     return count > 0 and _made(bodies, arrays, dt_s, odometer, step_index, count, SPACE_STEP)
+
+
+def joint_steps(bodies: Any, arrays: Any, controls: np.ndarray, written: np.ndarray, dt_s: float,
+                odometer: np.ndarray, step_index: int, count: int) -> bool:
+    """``count`` steps of the joint drive in one call (``_joint_steps``; ``controls``: the robots' control bodies'
+    addresses; ``written``: the control velocities last set, ``World._drive_each``'s); False where it does not
+    apply (no lent arrays, or the bodies changed): nothing was done. Chipmunk's step is called directly, as in
+    ``steps`` (the caller checked the same)."""
+    if not (VECTORS_BY_VALUE and SET_VELOCITY and SET_ANGULAR_VELOCITY) or count < 1:
+        return False
+    before = bodies.current(step_index)  # (as ``_drive_each`` reads it: a first read makes the lent arrays)
+    lent = bodies.lent()
+    if lent is None:
+        return False
+    if not _compiled:
+        _compile()
+    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
+    a = arrays
+    made = _joint_steps(EACH_BODY, GET, SPACE_STEP, SET_VELOCITY, SET_ANGULAR_VELOCITY, count, bodies.space_address,
+                        lent.address, lent.float_count, lent.int_count, lent.floats, lent.ints, bodies.id_array,
+                        before, state, bodies.rows, bodies.kernel_cols, centres, headings, a.wheels_rad_s, a.enabled,
+                        a.wheel_radius_m, a.axle_m, written, controls, a.wheel_angle_rad, odometer, dt_s)
+    if made < count:
+        raise RuntimeError(f"the bodies changed in the joint drive's step {made + 1} of {count} made in one call")
+    bodies.keep(state, centres, headings, step_index + count)
+    return True
 
 
 def _made(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_index: int, count: int,

@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 import pymunk
 import simpy
+from pymunk._chipmunk import ffi
 
 from agents.api import Action, Agent, AgentInfo, RxFrame
 from testbed import chipmunk_compiled, drive_compiled
@@ -108,6 +109,7 @@ class World:
         self._control_written = np.zeros((0, 3))
         """Per robot, the control body's (vx, vy, angular velocity) last set (NaN: never)."""
         self._control_changed = np.zeros(0, np.int64)
+        self._controls = np.zeros(0, np.uintp)  # (their Chipmunk bodies' addresses: ``_control_addresses``)
         self.extra_sensors: dict[int, dict[str, Callable[[float], Any]]] = {}
         """Robot id -> {Observation field: function of time}: sensors a scenario adds (camera, neighbours)."""
         self.radio: Radio | None = None
@@ -346,12 +348,15 @@ class World:
             self.physics_wall_s += time.perf_counter() - start
 
     def _steps_in_one_call(self, dt: float, due_now: bool) -> int:
-        """The explicit drive's steps until the next event is due (``due_now``: the step due now first), pymunk's
-        own included, in one compiled call (``chipmunk_compiled.steps``), the clock moved on as step by step; the
+        """The steps until the next event is due (``due_now``: the step due now first), pymunk's own included, in
+        one compiled call, the clock moved on as step by step: the explicit drive's (``chipmunk_compiled.steps``)
+        or, robot by robot, the joint drive's (``chipmunk_compiled.joint_steps``, ``_drive_each``'s steps); the
         steps made (0: none, where it does not apply). pymunk's time in them is not told apart
         (``pymunk_wall_s`` leaves them out)."""
-        if not (self.steps_in_one_call and self.back_to_back and self.drive_model == "explicit"
-                and chipmunk_compiled.enabled and drive_compiled.use_for(len(self.robots))
+        explicit = self.drive_model == "explicit"
+        if not (self.steps_in_one_call and self.back_to_back and chipmunk_compiled.enabled
+                and (drive_compiled.use_for(len(self.robots)) if explicit else
+                     len(self.robots) < BATCH_MIN_ROBOTS and drive_compiled.hypot_is_pythons())
                 and self._space_steps_directly()):
             return 0
         env = self.env
@@ -359,8 +364,14 @@ class World:
         while due > t + dt and count < STEPS_IN_ONE_CALL_MAX:
             t += dt
             count += 1
-        if not chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m, self.physics_steps,
-                                       count):
+        if explicit:
+            made = chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m,
+                                           self.physics_steps, count)
+        else:
+            written, _ = self._control_arrays()
+            made = chipmunk_compiled.joint_steps(self.bodies, self.drives.arrays(), self._control_addresses(),
+                                                 written, dt, self.odometer_m, self.physics_steps, count)
+        if not made:
             return 0
         env.advance_to(t)  # (the time of the last step made: now, if it made only the step due now)
         self.physics_steps += count
@@ -432,14 +443,11 @@ class World:
         The headings and speeds come from one batch read after each step (``BodyTable.current``), which
         the IR sweeps share; the commands and wheel turns are one compiled loop (``drive_compiled.joint_step``)."""
         drives, bodies, robots = self.drives, self.bodies, self.robots
-        if len(self._control_written) != len(robots):
-            self._control_written = np.full((len(robots), 3), np.nan)
-            self._control_changed = np.zeros(len(robots), np.int64)
+        written, changed_rows = self._control_arrays()
         state = bodies.current(self.physics_steps)
-        written = self._control_written
         changed = drive_compiled.joint_step(state, bodies.rows, bodies.motion_cols[0], drives, written,
-                                            self._control_changed, dt)
-        for i in self._control_changed[:changed].tolist():
+                                            changed_rows, dt)
+        for i in changed_rows[:changed].tolist():
             vx, vy, angular = written[i].tolist()
             control = robots[i].drive.control
             control.velocity = (vx, vy)
@@ -451,6 +459,21 @@ class World:
             drive_compiled.add_distances(state, bodies.rows, bodies.motion_cols[1], self.odometer_m, dt)
         else:
             self.odometer_m[:] += [math.hypot(vx, vy) * dt for vx, vy in bodies.velocities().tolist()]
+
+    def _control_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The joint drive's control velocities as last set, a row per robot (NaN: never), and room for the
+        rows that change at a step."""
+        if len(self._control_written) != len(self.robots):
+            self._control_written = np.full((len(self.robots), 3), np.nan)
+            self._control_changed = np.zeros(len(self.robots), np.int64)
+        return self._control_written, self._control_changed
+
+    def _control_addresses(self) -> np.ndarray:
+        """Each robot's control body, as the address of its Chipmunk body (``chipmunk_compiled.joint_steps``)."""
+        if len(self._controls) != len(self.robots):
+            self._controls = np.array([int(ffi.cast("uintptr_t", robot.drive.control._body))
+                                       for robot in self.robots], np.uintp)
+        return self._controls
 
     def _step_space(self, dt: float) -> None:
         start = time.perf_counter()

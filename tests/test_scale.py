@@ -456,13 +456,13 @@ def test_the_explicit_drives_read_drive_and_push_in_one_call_give_the_three_call
 def back_to_back_run(back_to_back: bool, drive: str = "joint", in_one_call: bool = True) -> list:
     """A crowded table's run with calls between physics steps and at a step's exact time, a command changed
     mid-run, and runs split between steps and on them: what each call saw (time, step count, poses, odometers,
-    contacts). The explicit drive's run adds a robot mid-run, and later a collision handler of its own."""
+    contacts). The run adds a robot mid-run, and later a collision handler of its own."""
     world, robots = crowded_world(n=12, seed=4)
     if drive != "joint":
         world = World(world.arena, 4, drive_model=drive)
         robots = [world.add_robot(EPUCK, r.pose) for r in robots]
-        world.at(0.7, lambda t: robots.append(world.add_robot(EPUCK, (0.05, 0.45, 0.0))))
-        world.at(1.5, lambda t: world.space.on_collision(ROBOT, WALL, begin=lambda *a: None))
+    world.at(0.7, lambda t: robots.append(world.add_robot(EPUCK, (0.05, 0.45, 0.0))))
+    world.at(1.5, lambda t: world.space.on_collision(ROBOT, WALL, begin=lambda *a: None))
     world.back_to_back, world.steps_in_one_call = back_to_back, in_one_call
     for i, r in enumerate(robots):
         r.act(Action(wheels=(3.0 - i % 4, 2.0 + i % 3)))
@@ -508,7 +508,7 @@ def test_physics_steps_back_to_back_give_the_runs_of_one_event_each(monkeypatch)
         advance(env, t_s)
 
     monkeypatch.setattr(Kernel, "advance_to", counted)
-    together = back_to_back_run(True)
+    together = back_to_back_run(True, in_one_call=False)  # (steps in one call: the tests below)
     assert len(advanced) > 100
     advanced.clear()
     assert back_to_back_run(False) == together and len(together) > 15 and not advanced
@@ -536,3 +536,27 @@ def test_the_explicit_drives_steps_in_one_call_give_the_steps_one_by_one(monkeyp
     made.clear()
     assert back_to_back_run(True, "explicit", in_one_call=False) == together and not made
     assert back_to_back_run(False, "explicit") == together and not made
+
+
+def test_the_joint_drives_steps_in_one_call_give_the_steps_one_by_one(monkeypatch):
+    """The same for the joint drive robot by robot (``chipmunk_compiled.joint_steps``: each control body set by
+    Chipmunk's own setters where its velocities changed, Chipmunk's step, the read and the odometer in one call),
+    against ``World._drive_each``'s steps one by one and one event each: the robots turn, so their control
+    bodies are set at most steps."""
+    from testbed import chipmunk_compiled
+
+    made, joint_steps = [], chipmunk_compiled.joint_steps
+
+    def counted(bodies, arrays, controls, written, dt_s, odometer, step_index, count):
+        made.append((step_index, count, joint_steps(bodies, arrays, controls, written, dt_s, odometer, step_index,
+                                                    count)))
+        return made[-1][2]
+
+    monkeypatch.setattr(chipmunk_compiled, "joint_steps", counted)
+    together = back_to_back_run(True)
+    assert sum(count for _, count, done in made if done) > 100
+    assert [i for i, _, _ in made if 70 < i < 150] and max(i for i, _, _ in made) < 150
+    assert together[-1][4] > 0
+    made.clear()
+    assert back_to_back_run(True, in_one_call=False) == together and not made
+    assert back_to_back_run(False) == together and not made
