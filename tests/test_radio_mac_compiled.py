@@ -24,9 +24,10 @@ from testbed.world import World
 
 
 def traffic(mac_loop, n=40, side_m=3.0, rate_hz=20.0, duration_s=1.0, seed=3, grid_min_nodes=None,
-            moving=False, together=False, late_node=False, **settings):
+            moving=False, together=False, late_node=False, many=False, twice=False, **settings):
     """``n`` nodes on a square, each sending broadcasts of 1-27 bytes (Poisson, ``rate_hz`` each; or, with
-    ``together``, every node at once every 50 ms, so that backoffs tie to the bit); with ``moving``, the
+    ``together``, every node at once every 50 ms, so that backoffs tie to the bit, and with ``twice`` two
+    frames each, by ``send_many`` with ``many``); with ``moving``, the
     position table changes every 10 ms as a world's does; halfway, node 5 is switched off and, with
     ``late_node``, one more node joins (while frames are on the air). Returns what the comparison reads."""
     env = simpy.Environment()
@@ -53,8 +54,13 @@ def traffic(mac_loop, n=40, side_m=3.0, rate_hz=20.0, duration_s=1.0, seed=3, gr
         while True:
             if together:
                 yield env.timeout(0.05)
-                for node in range(n):
-                    network.send(node, bytes([k % 256]) * (1 + node % 27))
+                sources = [*range(n), *range(n)] if twice else list(range(n))  # (twice: a second, into a queue)
+                payloads = [bytes([k % 256]) * (1 + node % 27) for node in sources]
+                if many:  # (``send_many``: the loop's queues filled in one call)
+                    network.send_many(sources, payloads, [0xFFFF] * len(sources))
+                else:
+                    for node, payload in zip(sources, payloads, strict=True):
+                        network.send(node, payload)
             else:
                 yield env.timeout(float(draws.exponential(1.0 / (rate_hz * n))))
                 network.send(int(draws.integers(0, n)), bytes([k % 256]) * int(draws.integers(1, 28)))
@@ -92,6 +98,8 @@ CASES = {
     "ties": ({"together": True}, ("received", "collision")),
     "a node joins": ({"late_node": True, "rate_hz": 40}, ("received", "collision")),
     "csma ties": ({"together": True, "mac": "csma", "min_be": 1}, ("received",)),
+    "send_many, full queues, host drops": ({"together": True, "many": True, "twice": True, "queue_limit": 1,
+                                            "tx_host_drop_prob": 0.2}, ("received", "host_drop")),
     "field, grid": ({"n": 300, "side_m": 50.0, "grid_min_nodes": 50, "moving": True, "tx_power_dbm": -25,
                      "rate_hz": 5}, ("received", "noise")),
 }
