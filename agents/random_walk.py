@@ -140,9 +140,10 @@ class RandomWalkPopulation:
             # robot i beacons at ticks = i (mod the beacon period): spread out, not all at once
             due = np.flatnonzero((obs.tick - self.ids) % self.beacon_every == 0)
             self.seq[due] = (self.seq[due] + 1) & 0xFFFF
-            steps = obs.wheel_steps
-            tx = tuple((int(row), TxFrame(BEACON.pack(int(self.ids[row]), int(self.seq[row]), int(steps[row, 0]),
-                                                      int(steps[row, 1])))) for row in due)
+            left, right = obs.wheel_steps[due].T.tolist()  # (plain ints, column by column)
+            tx = tuple((row, TxFrame(BEACON.pack(robot, seq, steps_left, steps_right)))
+                       for row, robot, seq, steps_left, steps_right in zip(
+                           due.tolist(), self.ids[due].tolist(), self.seq[due].tolist(), left, right, strict=True))
         return PopulationAction(wheels=wheels, tx=tx)
 
     def _decided(self, obs: PopulationObservation) -> np.ndarray:

@@ -560,3 +560,24 @@ def test_the_joint_drives_steps_in_one_call_give_the_steps_one_by_one(monkeypatc
     made.clear()
     assert back_to_back_run(True, in_one_call=False) == together and not made
     assert back_to_back_run(False) == together and not made
+
+
+def test_a_random_walk_populations_beacons_carry_each_robots_id_sequence_and_encoder_counts():
+    """Robot i beacons at ticks i (mod the period): (id, sequence, left and right counts) of that robot."""
+    from agents.api import PopulationInfo, PopulationObservation
+    from agents.random_walk import BEACON
+
+    agent = RandomWalkPopulation()
+    ids = (4, 7, 9, 12)
+    agent.reset(PopulationInfo(ids, EPUCK.spec, 0.1, {"beacon_period_s": 0.2}, np.random.default_rng(1)))
+    sent = []
+    for tick in range(6):
+        steps = np.array([[100 * tick + i, -3 * i - tick] for i in range(len(ids))], np.int64)
+        action = agent.step(PopulationObservation(0.1 * tick, tick, np.zeros((len(ids), 8)), np.zeros((len(ids), 3)),
+                                                  steps))
+        sent += [(tick, row, BEACON.unpack(frame.payload)) for row, frame in action.tx]
+    expected = [(tick, row, ids[row], 100 * tick + row, -3 * row - tick)
+                for tick in range(6) for row in range(len(ids)) if (tick - ids[row]) % 2 == 0]
+    assert [(tick, row, robot, left, right) for tick, row, (robot, _, left, right) in sent] == expected
+    for row in range(len(ids)):  # each robot's own sequence, 1, 2, 3
+        assert [b[1] for _, r, b in sent if r == row] == [1, 2, 3]
