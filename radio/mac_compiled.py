@@ -29,8 +29,11 @@ every node, event after event, without Python between them:
   of a frame ``now + ((now + airtime) - now)`` as SimPy adds the delay.
 
 What the loop leaves to Python, outside a run: the network's ``send``
-(host drops, sequence numbers) and the frames' hand-over to hosts, in order,
-each with its own time, at the end of each run (before any SimPy event);
+(host drops, sequence numbers; ``send_many`` queues a population's tick in
+one call, ``_enqueue_many``, each wake taking the next SimPy id as ``send``
+by ``send`` would) and the frames' hand-over to hosts, in order, each with
+its own time, at the end of each run (before any SimPy event; to a
+``frames_receiver``, the world's populations, a run's copies in one call);
 a sender's links where they are not kept yet; more slots, or wider lists of
 what each node hears.
 
@@ -60,7 +63,6 @@ import heapq
 import itertools
 import math
 from collections import namedtuple
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -828,7 +830,8 @@ class CompiledMacs:
         """What the run produced, to the network in order: each frame's intact copies (with its own end time)
         or its access failure; then the losses' totals. Where the copies go to the hosts as they are
         (``RadioNetwork._direct_receiver``), the run's receptions are counted in one call, and each frame's
-        copies go to the receiver without ``_on_frames`` around them."""
+        copies go to the receiver without ``_on_frames`` around them: to a ``frames_receiver``, the run's in one
+        call (each frame's copies follow the last frame's in the buffers), after the access failures."""
         network = self.network
         records, count, copies = self.records, int(self.out_counts[0]), int(self.out_counts[1])
         receive_many = network._direct_receiver()
@@ -836,49 +839,34 @@ class CompiledMacs:
             received = network._bulk["received"]
             received += np.bincount(self.copies[:copies], minlength=len(received))
             network.fates[("data", "received")] += copies
+        receive_frames = network.frames_receiver if receive_many is not None else None
         ids = self.medium.node_ids()
-        if receive_many is not None and network.frames_receiver is not None:
-            self._hand_over_in_one_call(network.frames_receiver, ids)
-            return
+        sizes, payloads, sources, times = [], [], [], []
         for (kind, frame_id, at, n), t_s in zip(records[:count].tolist(), self.record_t[:count].tolist(),
                                                 strict=True):
             frame = self.frames.pop(frame_id)
             if kind == ACCESS_FAILED:
                 network._on_sender_fate(frame, -1, "channel_access_failure")
-            elif n and receive_many is not None:
-                receive_many(ids[self.copies[at:at + n]], frame.payload, frame.source,
-                             self.copy_rssi[at:at + n].copy(), t_s)
-            elif n:
-                network._on_frames(frame, self.copies[at:at + n].copy(), self.copy_rssi[at:at + n].copy(),
-                                   self.copy_sinr[at:at + n].copy(), t_s)
-        self._handed_over()
-
-    def _hand_over_in_one_call(self, receive_frames: Callable, ids: np.ndarray) -> None:
-        """``_hand_over`` where the copies go to a ``frames_receiver``: the run's in one call (each frame's
-        copies follow the last frame's in the buffers), the access failures counted first."""
-        network, count, copies = self.network, int(self.out_counts[0]), int(self.out_counts[1])
-        sizes, payloads, sources, times = [], [], [], []
-        for (kind, frame_id, _, n), t_s in zip(self.records[:count].tolist(), self.record_t[:count].tolist(),
-                                               strict=True):
-            frame = self.frames.pop(frame_id)
-            if kind == ACCESS_FAILED:
-                network._on_sender_fate(frame, -1, "channel_access_failure")
-            elif n:
+            elif not n:
+                continue
+            elif receive_frames is not None:
                 sizes.append(n)
                 payloads.append(frame.payload)
                 sources.append(frame.source)
                 times.append(t_s)
+            elif receive_many is not None:
+                receive_many(ids[self.copies[at:at + n]], frame.payload, frame.source,
+                             self.copy_rssi[at:at + n].copy(), t_s)
+            else:
+                network._on_frames(frame, self.copies[at:at + n].copy(), self.copy_rssi[at:at + n].copy(),
+                                   self.copy_sinr[at:at + n].copy(), t_s)
         if sizes:
             receive_frames(ids[self.copies[:copies]], np.array(sizes, np.int64), payloads,
                            np.array(sources, np.int64), self.copy_rssi[:copies].copy(), np.array(times))
-        self._handed_over()
-
-    def _handed_over(self) -> None:
-        """The buffers emptied, and the losses' totals to the network."""
         self.out_counts[:] = 0
         for fate, total in zip(("busy", "collision", "noise"), self.totals.tolist(), strict=True):
             if total:
-                self.network.fates[("data", fate)] += total
+                network.fates[("data", fate)] += total
         self.totals[:] = 0
 
 
