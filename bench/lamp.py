@@ -19,7 +19,10 @@
    (``testbed.segment_query_compiled.enabled``, ``testbed.proximity_compiled.enabled``,
    ``testbed.floor_compiled.enabled``) gives their ratio, and one with only
    their fusion into one call per tick off (``testbed.sensing_compiled.enabled``:
-   each sensor's compiled loop called on its own) gives that one's.
+   each sensor's compiled loop called on its own) gives that one's, and one
+   with the joint drive's steps one by one through pymunk's ``Space.step``
+   (``testbed.world.STEPS_IN_ONE_CALL`` off) gives the ratio of its steps in
+   one call (``chipmunk_compiled.joint_steps``) and pymunk's step time.
 2. The protocol of runs/experiments/lamp.toml (800 runs) through the batch
    runner with ``--jobs`` processes: ``--subset`` runs spread over the whole
    grid (``subset / 8`` replicates of each combination and scheme), then
@@ -169,6 +172,7 @@ def main() -> None:
     # imported here, not at the top: ``in_tree`` imports this module in older checkouts, which may lack them
     from runs.kernels import warm_all
     from testbed import floor_compiled, proximity_compiled, segment_query_compiled, sensing_compiled
+    from testbed import world as world_module
     loaded_s = warm_all()  # numba and the compiled kernels, once per process: not in the rates
     print(f"compiled kernels loaded in {loaded_s:.2f} s (once per process)")
     sim_a, wall_a, status_a, layers = median_run(args.repeat, "analytic")
@@ -182,8 +186,8 @@ def main() -> None:
     print("  by layer: " + ", ".join(f"{k} {v:.2f} s (alone rtf {sim_a / v:.0f})" for k, v in layers.items())
           + f"; rtf 200 needs the whole run in {sim_a / 200:.2f} s")
     print(f"  within them: the agents' own step {within['agents']:.2f} s and pymunk's Space.step "
-          f"{within['pymunk']:.2f} s: with nothing else, these two alone allow rtf "
-          f"{sim_a / (within['agents'] + within['pymunk']):.0f}")
+          f"{within['pymunk']:.2f} s (not the steps made in one call, below): with nothing else, these two "
+          f"alone allow rtf {sim_a / (within['agents'] + within['pymunk']):.0f}")
     print(f"one run, e-puck profile, image tracker:    {sim_i:.1f} s simulated in {wall_i:.2f} s wall, "
           f"rtf {rtf_i:.1f} ({status_i})")
     print(f"one run, generic radio, analytic tracker:  {sim_g:.1f} s simulated in {wall_g:.2f} s wall, "
@@ -203,6 +207,17 @@ def main() -> None:
     print(f"one run, e-puck profile, each sensor's compiled loop called on its own (sensing_compiled off): rtf "
           f"{sim_s / wall_s:.0f}; one call / one each {rtf_a / (sim_s / wall_s):.2f}"
           + ("" if sim_s == sim_a else " (NOT the same run: the simulated times differ)"))
+    if hasattr(world_module, "STEPS_IN_ONE_CALL"):
+        world_module.STEPS_IN_ONE_CALL = False
+        sim_j, wall_j, _, layers_j = median_run(args.repeat, "analytic")
+        world_module.STEPS_IN_ONE_CALL = True
+        print(f"one run, e-puck profile, the joint drive's steps one by one through pymunk's Space.step "
+              f"(World.steps_in_one_call off): rtf {sim_j / wall_j:.0f}, physics {layers_j['physics']:.2f} s "
+              f"against {layers['physics']:.2f}; in one call / one by one: rtf {rtf_a / (sim_j / wall_j):.2f}"
+              + ("" if sim_j == sim_a else " (NOT the same run: the simulated times differ)"))
+        print(f"  within that run: pymunk's Space.step {layers_j['pymunk']:.2f} s (in one call, Chipmunk's step "
+              f"is inside the physics layer's call); with the agents' own step, these two alone allow rtf "
+              f"{sim_a / (within['agents'] + layers_j['pymunk']):.0f}")
     ran, wall, total, linear, sim_per_run = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
     if args.full:

@@ -31,6 +31,8 @@ from testbed.rng import Streams
 from testbed.robot import Robot
 from testbed.segment_query_compiled import CountingSpace, RayScene
 
+STEPS_IN_ONE_CALL = True
+"""New worlds' ``steps_in_one_call`` (``bench/lamp.py`` turns it off for a whole run, to measure it)."""
 BATCH_MIN_ROBOTS = 32
 """From this many robots the physics step reads and writes body state in batches (bench/scale.py: below it,
 the batch buffers cost more than the per-robot attribute access they save)."""
@@ -73,9 +75,10 @@ class World:
         self.back_to_back = True
         """Whether physics steps with nothing due between them run back to back, without an event each
         (``testbed.kernel``); benchmarks turn it off."""
-        self.steps_in_one_call = True
-        """Whether such a run of explicit drive steps is one compiled call, Chipmunk's step included
-        (``chipmunk_compiled.steps``); benchmarks turn it off."""
+        self.steps_in_one_call = STEPS_IN_ONE_CALL
+        """Whether such a run of steps is one compiled call, Chipmunk's step included (the explicit drive's,
+        ``chipmunk_compiled.steps``, or the joint drive's robot by robot, ``joint_steps``); benchmarks turn it
+        off."""
         self.streams = Streams(seed)
         self.env = Kernel()
         self.space = CountingSpace()
