@@ -65,7 +65,10 @@ and the compiled range query in that steady state. Every radio run but those
 runs its MACs in the compiled loop (``build``'s ``mac_loop``). One more gives the same floats on
 and off, so one field run measures it, switched on and off in turn:
 ``one_call`` (a frame's links, received powers and start in one compiled
-call, ``air_compiled.arrive``).
+call, ``air_compiled.arrive``); and with the loop, ``queue_in_one_call`` (a
+population's tick queued by ``send_many`` in one call) and
+``hand_over_in_one_call`` (a run's copies to the population in one call),
+``radio.mac_compiled``'s switches.
 
 Usage: python bench/scale.py [--robots 10 100 1000 10000] [--duration S] [--radio-duration S]
                              [--field N] [--field-duration S] [--table N]
@@ -405,6 +408,11 @@ def main() -> None:
                                      (("one_call", air_compiled),), slots):
         print(f"  field, processes, one run, {name} on and off in turn ({slots} slots of 0.1 s each): {on:.2f} s "
               f"on, {off:.2f} s off, ratio {off / on:.2f}")
+    for name, on, off in alternating(warmed(args.field, True, True, 1.2)[0], 1.2,
+                                     (("queue_in_one_call", mac_compiled), ("hand_over_in_one_call", mac_compiled)),
+                                     slots):
+        print(f"  field, compiled loop, one run, {name} on and off in turn ({slots} slots of 0.1 s each): "
+              f"{on:.2f} s on, {off:.2f} s off, ratio {off / on:.2f}")
     table = subprocess_one(args.table, "population", True, 2.0)
     print(f"saturated table: {args.table} robots, radio on, 2 s: rtf {table['rtf']:.3f}, "
           f"{table['receivers_per_frame']:.0f} receivers per beacon")

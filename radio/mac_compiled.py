@@ -101,6 +101,13 @@ LINK_BATCH_PAIRS = 2_000_000
 """Links are drawn for more senders than the one that asks until this many are drawn, in batches of an eighth
 of it (``CompiledMacs._keep_links``; larger batches' temporaries, tens of MB, stayed in the allocator)."""
 
+queue_in_one_call = True
+"""Whether ``RadioNetwork.send_many`` queues its frames in one call (``enqueue_many``) rather than ``send`` by
+``send``; benchmarks turn it off (the same frames, ids and draws)."""
+hand_over_in_one_call = True
+"""Whether a run's copies go to a ``frames_receiver`` in one call rather than to ``receive_many`` frame by
+frame; benchmarks turn it off (the same copies)."""
+
 _compiled = False
 _call_u32: Any = None
 _call_f64: Any = None
@@ -839,7 +846,7 @@ class CompiledMacs:
             received = network._bulk["received"]
             received += np.bincount(self.copies[:copies], minlength=len(received))
             network.fates[("data", "received")] += copies
-        receive_frames = network.frames_receiver if receive_many is not None else None
+        receive_frames = network.frames_receiver if receive_many is not None and hand_over_in_one_call else None
         ids = self.medium.node_ids()
         sizes, payloads, sources, times = [], [], [], []
         for (kind, frame_id, at, n), t_s in zip(records[:count].tolist(), self.record_t[:count].tolist(),

@@ -171,7 +171,7 @@ class RadioNetwork:
     def send_many(self, sources: Sequence[int], payloads: Sequence[bytes], destinations: Sequence[int]) -> None:
         """``send`` of each frame in turn (a population's tick): the same frames, draws and counts, and with the
         compiled MAC loop one call fills every queue."""
-        if self.loop is None or self.send_listeners:
+        if self.loop is None or self.send_listeners or not mac_compiled.queue_in_one_call:
             for source, payload, destination in zip(sources, payloads, destinations, strict=True):
                 self.send(source, payload, destination)
             return
