@@ -185,9 +185,12 @@ def main() -> None:
     layers["rest"] = wall_a - sum(layers.values())
     print("  by layer: " + ", ".join(f"{k} {v:.2f} s (alone rtf {sim_a / v:.0f})" for k, v in layers.items())
           + f"; rtf 200 needs the whole run in {sim_a / 200:.2f} s")
-    print(f"  within them: the agents' own step {within['agents']:.2f} s and pymunk's Space.step "
-          f"{within['pymunk']:.2f} s (not the steps made in one call, below): with nothing else, these two "
-          f"alone allow rtf {sim_a / (within['agents'] + within['pymunk']):.0f}")
+    if hasattr(world_module, "STEPS_IN_ONE_CALL"):  # pymunk's step is inside the one call: timed below
+        print(f"  within them: the agents' own step {within['agents']:.2f} s")
+    else:
+        print(f"  within them: the agents' own step {within['agents']:.2f} s and pymunk's Space.step "
+              f"{within['pymunk']:.2f} s: with nothing else, these two alone allow rtf "
+              f"{sim_a / (within['agents'] + within['pymunk']):.0f}")
     print(f"one run, e-puck profile, image tracker:    {sim_i:.1f} s simulated in {wall_i:.2f} s wall, "
           f"rtf {rtf_i:.1f} ({status_i})")
     print(f"one run, generic radio, analytic tracker:  {sim_g:.1f} s simulated in {wall_g:.2f} s wall, "
@@ -216,8 +219,8 @@ def main() -> None:
               f"against {layers['physics']:.2f}; in one call / one by one: rtf {rtf_a / (sim_j / wall_j):.2f}"
               + ("" if sim_j == sim_a else " (NOT the same run: the simulated times differ)"))
         print(f"  within that run: pymunk's Space.step {layers_j['pymunk']:.2f} s (in one call, Chipmunk's step "
-              f"is inside the physics layer's call); with the agents' own step, these two alone allow rtf "
-              f"{sim_a / (within['agents'] + layers_j['pymunk']):.0f}")
+              f"is inside the physics layer's call); with the agents' own step ({within['agents']:.2f} s), these "
+              f"two alone allow rtf {sim_a / (within['agents'] + layers_j['pymunk']):.0f}")
     ran, wall, total, linear, sim_per_run = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
     if args.full:
