@@ -51,9 +51,10 @@ host drops, a node switched off and one added with frames on the air, the
 cell grid on a walking field, links drawn again as senders move, backoffs
 that tie to the bit, and a SimPy event at the very time of a frame's start).
 
-Measured (``bench/scale.py``, one core): the 10,000-robot field 0.34 ->
-0.93 rtf from the start and 0.41 -> 1.05 in the steady state, the saturated
-1,000-robot table 2.07 -> 2.82, in the same invocation.
+Measured (``bench/scale.py``, one core, the processes in the same
+invocation): the 10,000-robot field 0.36 -> 1.14 rtf from the start and
+0.45 -> 1.29 in the steady state, the saturated 1,000-robot table 2.15 ->
+3.24.
 """
 
 from __future__ import annotations
