@@ -261,15 +261,24 @@ def warm() -> None:
     _warm_call()
 
 
+def _lent_and_room(bodies: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None:
+    """``bodies``' lent arrays (None where they do not fit the space as it is) and room for a read's state, the
+    robots' centres and headings; the kernels compiled."""
+    lent = bodies.lent()
+    if lent is None:
+        return None
+    if not _compiled:
+        _compile()
+    return lent, np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
+
+
 def read(bodies: Any) -> bool:
     """A read of every body in one call (``BodyTable.read``'s), with the robots' centres and headings
     gathered; False where it does not apply (no lent arrays, or the bodies changed): nothing was kept."""
-    lent = bodies.lent()
-    if lent is None:
+    room = _lent_and_room(bodies)
+    if room is None:
         return False
-    if not _compiled:
-        _compile()
-    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
+    lent, state, centres, headings = room
     if not _read(EACH_BODY, GET, bodies.space_address, lent.address, lent.float_count, lent.int_count, lent.floats,
                  lent.ints, bodies.id_array, state, bodies.rows, bodies.kernel_cols, centres, headings):
         return False
@@ -303,12 +312,10 @@ def joint_steps(bodies: Any, arrays: Any, controls: np.ndarray, written: np.ndar
     if not (VECTORS_BY_VALUE and SET_VELOCITY and SET_ANGULAR_VELOCITY) or count < 1:
         return False
     before = bodies.current(step_index)  # (as ``_drive_each`` reads it: a first read makes the lent arrays)
-    lent = bodies.lent()
-    if lent is None:
+    room = _lent_and_room(bodies)
+    if room is None:
         return False
-    if not _compiled:
-        _compile()
-    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
+    lent, state, centres, headings = room
     a = arrays
     made = _joint_steps(EACH_BODY, GET, SPACE_STEP, SET_VELOCITY, SET_ANGULAR_VELOCITY, count, bodies.space_address,
                         lent.address, lent.float_count, lent.int_count, lent.floats, lent.ints, bodies.id_array,
@@ -324,14 +331,12 @@ def _made(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_inde
           space_step: int) -> bool:
     """``count`` steps of ``_explicit_steps``, each with Chipmunk's step at address ``space_step`` (0: none),
     and the last read kept; False (nothing done) where the lent arrays do not fit or the ids differ."""
-    lent = bodies.lent()
-    if lent is None:
+    room = _lent_and_room(bodies)
+    if room is None:
         return False
-    if not _compiled:
-        _compile()
+    lent, state, centres, headings = room
     push = bodies.push_buffer()
     pushed = bodies.lent_push()
-    state, centres, headings = np.empty(bodies.state.shape), np.empty((len(bodies.rows), 2)), np.empty(len(bodies.rows))
     a = arrays
     made = _explicit_steps(EACH_BODY, GET, SET, space_step, count, bodies.space_address, lent.address,
                            lent.float_count, lent.int_count, pushed.address, pushed.float_count, lent.floats,
