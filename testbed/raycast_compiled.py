@@ -11,8 +11,9 @@ wide as a ray reaches to a disc's centre, and no more than about a dozen a
 robot, so a sparse field is not a sea of empty cells), and the headings'
 cosines and sines are numpy's, taken as ``raycast`` takes them: a large
 population's readings are the floats the numpy sweep gave it. Measured
-(``bench/scale.py``'s IR sweep rows, the same poses both ways): 2.4-2.7x the
-k-d tree sweep at 10,000 robots on the field, 5.7x at 1,000 on a table.
+against the k-d tree sweep on the same poses: 4.8x at 1,000 robots and 3.3x
+at 10,000 on tables at seed 002's density (``bench/scale.py``'s IR sweep
+rows), 2.4-2.7x at 10,000 on the sparse field.
 
 The kernels are compiled on first use and cached next to this file
 (``cache=True``): the first process after an install compiles them (1.9 s
