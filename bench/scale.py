@@ -37,6 +37,9 @@ Before/after ratios of each optimization, measured in this run:
   (``World.steps_in_one_call``) and physics steps back to back where
   nothing is due between them (``World.back_to_back``; off, each step is an
   event, so neither runs);
+- at every N, one IR sweep of every robot three ways on the same poses: the
+  population's (compiled: every pair up to 128 robots, a cell grid beyond),
+  numpy's k-d tree sweep (``testbed.raycast``), pymunk's queries per ray;
 - up to 128 robots, the IR sweep and the explicit drive's step compiled
   with numba (``testbed.raycast_compiled``, ``testbed.drive_compiled``), and
   the IR readings, floor readings and encoder counts compiled
