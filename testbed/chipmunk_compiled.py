@@ -190,23 +190,20 @@ def _joint_steps(each_body: int, get: int, space_step: int, set_velocity: int, s
                  floats: np.ndarray, ints: np.ndarray, ids: np.ndarray, before: np.ndarray, state: np.ndarray,
                  rows: np.ndarray, cols: np.ndarray, centres: np.ndarray, headings: np.ndarray, wheels: np.ndarray,
                  enabled: np.ndarray, wheel_radius: np.ndarray, axle: np.ndarray, written: np.ndarray,
-                 controls: np.ndarray, wheel_angle: np.ndarray, odometer: np.ndarray, dt: float) -> int:
+                 changed: np.ndarray, controls: np.ndarray, wheel_angle: np.ndarray, odometer: np.ndarray,
+                 dt: float) -> int:
     """Up to ``count`` steps of the joint drive (``World._drive_each``'s): from the headings in ``before`` (the
-    state after the last step), each robot's control velocities (``drive_compiled._joint``'s), its control body
-    (at address ``controls[i]``) set by Chipmunk's setters where they changed, as pymunk's properties set it,
-    robot by robot; Chipmunk's step; a read into ``state``; the odometer (``drive_compiled._odometer``). The
-    steps whose read found the bodies it knows."""
+    state after the last step), each robot's control velocities and wheel turns (``drive_compiled._joint``),
+    the control body (at address ``controls[i]``) of each that changed set by Chipmunk's setters, as pymunk's
+    properties set it, robot by robot; Chipmunk's step; a read into ``state``; the odometer
+    (``drive_compiled._odometer``). The steps whose read found the bodies it knows."""
     now = before
     for k in range(count):
-        for i in range(rows.shape[0]):
-            left, right, vx, vy, w = drive_compiled._commanded(i, now[rows[i], cols[0]], wheels, enabled,
-                                                               wheel_radius, axle)
-            if vx != written[i, 0] or vy != written[i, 1] or w != written[i, 2]:
-                written[i, 0], written[i, 1], written[i, 2] = vx, vy, w
-                _call_vect(set_velocity, controls[i], vx, vy)
-                _call_step(set_angular_velocity, controls[i], w)
-            wheel_angle[i, 0] += left * dt
-            wheel_angle[i, 1] += right * dt
+        for j in range(drive_compiled._joint(now, rows, cols[0], wheels, enabled, wheel_radius, axle, written,
+                                             changed, wheel_angle, dt)):
+            i = changed[j]
+            _call_vect(set_velocity, controls[i], written[i, 0], written[i, 1])
+            _call_step(set_angular_velocity, controls[i], written[i, 2])
         _call_step(space_step, space, dt)
         if not _read(each_body, get, space, get_data, get_floats, get_ints, floats, ints, ids, state, rows, cols,
                      centres, headings):
@@ -251,7 +248,7 @@ def _warm_call() -> None:
     steps(table, arrays, 0.01, np.zeros(1), 1, 2)
     control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)  # (a control body outside the space)
     joint_steps(table, arrays, np.array([int(ffi.cast("uintptr_t", control._body))], np.uintp), np.full((1, 3), np.nan),
-                0.01, np.zeros(1), 3, 1)
+                np.zeros(1, np.int64), 0.01, np.zeros(1), 3, 1)
 
 
 def warm() -> None:
@@ -303,10 +300,11 @@ def steps(bodies: Any, arrays: Any, dt_s: float, odometer: np.ndarray, step_inde
     return count > 0 and _made(bodies, arrays, dt_s, odometer, step_index, count, SPACE_STEP)
 
 
-def joint_steps(bodies: Any, arrays: Any, controls: np.ndarray, written: np.ndarray, dt_s: float,
-                odometer: np.ndarray, step_index: int, count: int) -> bool:
+def joint_steps(bodies: Any, arrays: Any, controls: np.ndarray, written: np.ndarray, changed: np.ndarray,
+                dt_s: float, odometer: np.ndarray, step_index: int, count: int) -> bool:
     """``count`` steps of the joint drive in one call (``_joint_steps``; ``controls``: the robots' control bodies'
-    addresses; ``written``: the control velocities last set, ``World._drive_each``'s); False where it does not
+    addresses; ``written``: the control velocities last set, and ``changed``: room for the rows that change,
+    ``World._drive_each``'s); False where it does not
     apply (no lent arrays, or the bodies changed): nothing was done. Chipmunk's step is called directly, as in
     ``steps`` (the caller checked the same)."""
     if not (VECTORS_BY_VALUE and SET_VELOCITY and SET_ANGULAR_VELOCITY) or count < 1:
@@ -320,7 +318,7 @@ def joint_steps(bodies: Any, arrays: Any, controls: np.ndarray, written: np.ndar
     made = _joint_steps(EACH_BODY, GET, SPACE_STEP, SET_VELOCITY, SET_ANGULAR_VELOCITY, count, bodies.space_address,
                         lent.address, lent.float_count, lent.int_count, lent.floats, lent.ints, bodies.id_array,
                         before, state, bodies.rows, bodies.kernel_cols, centres, headings, a.wheels_rad_s, a.enabled,
-                        a.wheel_radius_m, a.axle_m, written, controls, a.wheel_angle_rad, odometer, dt_s)
+                        a.wheel_radius_m, a.axle_m, written, changed, controls, a.wheel_angle_rad, odometer, dt_s)
     if made < count:
         raise RuntimeError(f"the bodies changed in the joint drive's step {made + 1} of {count} made in one call")
     bodies.keep(state, centres, headings, step_index + count)

@@ -371,9 +371,9 @@ class World:
             made = chipmunk_compiled.steps(self.bodies, self.drives.arrays(), dt, self.odometer_m,
                                            self.physics_steps, count)
         else:
-            written, _ = self._control_arrays()
             made = chipmunk_compiled.joint_steps(self.bodies, self.drives.arrays(), self._control_addresses(),
-                                                 written, dt, self.odometer_m, self.physics_steps, count)
+                                                 *self._control_arrays(), dt, self.odometer_m, self.physics_steps,
+                                                 count)
         if not made:
             return 0
         env.advance_to(t)  # (the time of the last step made: now, if it made only the step due now)

@@ -547,9 +547,9 @@ def test_the_joint_drives_steps_in_one_call_give_the_steps_one_by_one(monkeypatc
 
     made, joint_steps = [], chipmunk_compiled.joint_steps
 
-    def counted(bodies, arrays, controls, written, dt_s, odometer, step_index, count):
-        made.append((step_index, count, joint_steps(bodies, arrays, controls, written, dt_s, odometer, step_index,
-                                                    count)))
+    def counted(bodies, arrays, controls, written, changed, dt_s, odometer, step_index, count):
+        made.append((step_index, count, joint_steps(bodies, arrays, controls, written, changed, dt_s, odometer,
+                                                    step_index, count)))
         return made[-1][2]
 
     monkeypatch.setattr(chipmunk_compiled, "joint_steps", counted)
