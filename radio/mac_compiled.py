@@ -567,7 +567,6 @@ class CompiledMacs:
         self.copy_sinr, self.out_counts = np.zeros(COPIES_MAX), np.zeros(2, np.int64)
         self.totals = np.zeros(3, np.int64)
         self._zeros_db = np.zeros(0)
-        self._airtimes: dict[int, float] = {}  # (``phy.airtime_s`` by PSDU)
         self._arrays: tuple[Events, MacArrays, AirArrays] | None = None
         self.on_air[2] = self.medium._next_tx
 
@@ -657,15 +656,12 @@ class CompiledMacs:
         self._sync()
         if not frames:
             return []
-        row_of, airtimes = self.medium.row_of, self._airtimes
+        row_of = self.medium.row_of
         rows = np.array([row_of[frame.source] for frame in frames], np.int64)
         table = np.empty((len(frames), 3))
         for k, frame in enumerate(frames):
             psdu = frame.psdu
-            airtime = airtimes.get(psdu)
-            if airtime is None:
-                airtime = airtimes[psdu] = phy.airtime_s(psdu)
-            table[k] = frame.frame_id, psdu, airtime
+            table[k] = frame.frame_id, psdu, phy.airtime_s(psdu)
         queued = np.zeros(len(frames), bool)
         env = self.env
         first = next(env._eid)
