@@ -31,11 +31,14 @@ cached, as the other kernels are.
 
 from __future__ import annotations
 
+import atexit
 import math
-from typing import Any
+import weakref
+from typing import Any, ClassVar
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk import lib
 
 enabled = True
 """Whether per-robot IR sweeps use the compiled queries where they apply; benchmarks turn it off."""
@@ -154,10 +157,21 @@ def warm() -> None:
 class CountingSpace(pymunk.Space):
     """A pymunk space that counts the calls that add or remove its shapes, bodies or joints: a RayScene
     looks at the shapes again only when the count moved (comparing them at every tick cost half a sweep).
-    It counts the collision callbacks set too (``World._space_steps_directly``)."""
+    It counts the collision callbacks set too (``World._space_steps_directly``).
+
+    A space still alive when the interpreter exits is emptied first (``_empty_live_spaces``): pymunk frees a
+    space by listing its shapes, joints and bodies through Python callbacks, which no longer run once
+    finalization has begun, so the space was freed with them still in it, and freeing its static body then
+    removed it from the freed space: a world kept until exit in a ``ContextVar`` (a live viewer's listener
+    may keep one) ended the process with SIGSEGV."""
 
     changes = 0
     handlers_set = 0
+    _live: ClassVar[weakref.WeakSet[CountingSpace]] = weakref.WeakSet()
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        CountingSpace._live.add(self)
 
     def on_collision(self, *args: Any, **kwargs: Any) -> None:
         super().on_collision(*args, **kwargs)
@@ -170,6 +184,16 @@ class CountingSpace(pymunk.Space):
     def remove(self, *objs: Any) -> None:
         super().remove(*objs)
         self.changes += bool(objs)
+
+
+@atexit.register
+def _empty_live_spaces() -> None:
+    for space in list(CountingSpace._live):
+        space.remove(*space.constraints, *space.shapes, *space.bodies)
+        static = getattr(space, "_static_body", None)  # pymunk 7 adds its static body to Chipmunk alone
+        if static is not None:
+            lib.cpSpaceRemoveBody(space._space, static._body)
+            space._static_body = None
 
 
 class RayScene:
