@@ -34,6 +34,7 @@ Choices the paper leaves open (all parameters):
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from itertools import repeat
 from typing import ClassVar
@@ -86,10 +87,12 @@ def allocate(me: tuple[float, float], others: list[tuple[float, float]], slots: 
     if not candidates:
         return None
     distances = [math.dist(me, (s.x_m, s.y_m)) for s in candidates]
+    nearest = min(distances)
     # Holding an available position nobody else fills: stay on it.
-    for s, d in zip(candidates, distances, strict=True):
-        if d < fill_tolerance_m:
-            return s
+    if nearest < fill_tolerance_m:
+        return candidates[next(k for k, d in enumerate(distances) if d < fill_tolerance_m)]
+    if distances.count(nearest) == 1:  # (a tie is rare: it alone needs the slots' coordinates to break it)
+        return candidates[distances.index(nearest)]
     best = min(range(len(candidates)), key=lambda k: (distances[k], candidates[k].x_m, candidates[k].y_m))
     return candidates[best]
 
@@ -143,10 +146,11 @@ class LampAgent:
         self.escape = Escape(info.platform, info.control_period_s, info.rng, self.escape_params)
         self.cruise = self.escape.cruise
         self.metres_per_step = math.tau * self.spec.wheel_radius_m / self.spec.steps_per_revolution
+        self.axle_m = self.spec.axle_m
         self.x = self.y = self.heading = 0.0
         self.localized = False
         self.steps: tuple[int, int] | None = None
-        self.history: list[tuple[float, float, float]] = []  # (t, x, y) odometry, for fix ageing
+        self.history: deque[tuple[float, float, float]] = deque()  # (t, x, y) odometry, for fix ageing
         self.last_fix: tuple[float, float] | None = None
         self.last_fix_t = -math.inf
         self.last_turn_t = 0.0
@@ -161,18 +165,21 @@ class LampAgent:
 
     # --- sensing ------------------------------------------------------------------
     def _odometry(self, obs: Observation) -> None:
+        steps = obs.wheel_steps
         if self.steps is not None:
-            dl = (obs.wheel_steps[0] - self.steps[0]) * self.metres_per_step
-            dr = (obs.wheel_steps[1] - self.steps[1]) * self.metres_per_step
-            d, dtheta = (dl + dr) / 2, (dr - dl) / self.spec.axle_m
-            self.x += d * math.cos(self.heading + dtheta / 2)
-            self.y += d * math.sin(self.heading + dtheta / 2)
+            dl = (steps[0] - self.steps[0]) * self.metres_per_step
+            dr = (steps[1] - self.steps[1]) * self.metres_per_step
+            d, dtheta = (dl + dr) / 2, (dr - dl) / self.axle_m
+            middle = self.heading + dtheta / 2
+            self.x += d * math.cos(middle)
+            self.y += d * math.sin(middle)
             self.heading = math.remainder(self.heading + dtheta, math.tau)
-        self.steps = obs.wheel_steps
-        self.history.append((obs.t_s, self.x, self.y))
-        horizon = obs.t_s - 2.0
-        while self.history and self.history[0][0] < horizon:
-            self.history.pop(0)
+        self.steps = steps
+        t_s, history = obs.t_s, self.history
+        history.append((t_s, self.x, self.y))
+        horizon = t_s - 2.0
+        while history[0][0] < horizon:  # (never empties it: the entry just added is the newest)
+            history.popleft()
 
     def _accepts(self, source: int) -> bool:
         if self.scheme == "direct" or self.relay == self.id:
@@ -213,7 +220,7 @@ class LampAgent:
         then = next(((x, y) for t, x, y in reversed(self.history) if t <= t_s - self.fix_age_s), (self.x, self.y))
         dx, dy = fix[0] - then[0], fix[1] - then[1]  # the correction, applied to the whole odometry track
         self.x, self.y = self.x + dx, self.y + dy
-        self.history = [(t, x + dx, y + dy) for t, x, y in self.history]
+        self.history = deque((t, x + dx, y + dy) for t, x, y in self.history)
         self.localized = True
 
     def _handover(self, t_s: float) -> None:
@@ -227,10 +234,13 @@ class LampAgent:
     # --- acting ---------------------------------------------------------------------
     def step(self, obs: Observation) -> Action:
         self._odometry(obs)
-        self._receive(obs)
+        if obs.rx:
+            self._receive(obs)
         self._handover(obs.t_s)
-        tx = tuple(TxFrame(p) for p in self.to_relay)
-        self.to_relay.clear()
+        tx = ()
+        if self.to_relay:
+            tx = tuple(TxFrame(p) for p in self.to_relay)
+            self.to_relay.clear()
         return Action(wheels=self._wheels(obs), tx=tx)
 
     def _wheels(self, obs: Observation) -> tuple[float, float]:
