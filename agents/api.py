@@ -19,6 +19,28 @@ from typing import Any, ClassVar, Protocol, Self, runtime_checkable
 
 import numpy as np
 
+
+def filled_at_once(cls: type) -> type:
+    """A frozen dataclass whose ``__init__`` fills the instance's ``__dict__`` in one call: the same fields,
+    defaults and instances, without the frozen ``__init__``'s ``object.__setattr__`` for every field. For the
+    records made at every control tick (an ``Observation`` cost 2.3 us to make, 0.7 us so; the lamp makes
+    one and an ``Action`` 156 times a simulated second). Only for plain fields with plain defaults."""
+    names, defaults = [], {}
+    for f in dataclasses.fields(cls):
+        if f.default_factory is not dataclasses.MISSING or not f.init or f.kw_only:
+            raise TypeError(f"{cls.__name__}.{f.name}: filled_at_once takes plain fields only")
+        names.append(f.name if f.default is dataclasses.MISSING else f"{f.name}=_default_{f.name}")
+        if f.default is not dataclasses.MISSING:
+            defaults[f"_default_{f.name}"] = f.default
+    fill = ", ".join(f"{f.name}={f.name}" for f in dataclasses.fields(cls))
+    source = f"def __init__(self, {', '.join(names)}):\n    self.__dict__.update({fill})\n"
+    exec(source, defaults)  # (how dataclasses itself makes __init__)
+    init = defaults["__init__"]
+    init.__qualname__, init.__doc__ = f"{cls.__qualname__}.__init__", cls.__init__.__doc__
+    cls.__init__ = init
+    return cls
+
+
 BROADCAST = 0xFFFF
 """Destination address of a broadcast frame (the 802.15.4 short broadcast address)."""
 
@@ -70,6 +92,7 @@ class PlatformSpec:
         return reading < self.proximity_near
 
 
+@filled_at_once
 @dataclass(frozen=True)
 class RxFrame:
     """A frame received over the radio."""
@@ -80,6 +103,7 @@ class RxFrame:
     t_s: float
 
 
+@filled_at_once
 @dataclass(frozen=True)
 class TxFrame:
     """A frame to send; ``destination`` is a node address or ``BROADCAST``."""
@@ -88,6 +112,7 @@ class TxFrame:
     destination: int = BROADCAST
 
 
+@filled_at_once
 @dataclass(frozen=True)
 class Observation:
     """One control tick's sensor readings, in the platform's documented units."""
@@ -113,6 +138,7 @@ class Observation:
     (seed 004's leader: its marker camera, whose rest direction is straight back)."""
 
 
+@filled_at_once
 @dataclass(frozen=True)
 class Action:
     """What the robot does until its next tick."""
