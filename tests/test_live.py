@@ -70,15 +70,22 @@ def test_lockstep_with_spawned_agents_equals_the_in_process_run(tmp_path):
     spec = spec_file(tmp_path)
     assert main(["run", str(spec), "--out", str(tmp_path / "inproc"), "--quiet"]) == 0
     assert main(["live", str(spec), "--out", str(tmp_path / "live"), "--listen",
-                 f"tcp/127.0.0.1:{free_port()}"]) == 0
+                 f"tcp/127.0.0.1:{free_port()}", "--deadline-s", str(PATIENT_DEADLINE_S)]) == 0
     assert digest(tmp_path / "live") == digest(tmp_path / "inproc")
     events = json.loads((tmp_path / "live/live_events.json").read_text())
     assert events["lost_robots"] == [] and events["counters"].get("late", 0) == 0
     assert len(events["session"]) == 16  # not guessable: 64 random bits
 
 
+PATIENT_DEADLINE_S = 30.0
+"""The lockstep wait for an action in tests that compare a live run's bytes with the in-process run's: the
+default 2 s is a deadline a loaded CI machine can miss (a late tick reuses the last action, and the bytes
+differ), and those tests are not about lateness. Tests of lost agents keep 2 s."""
+
+
 def start_external(tmp_path, spec, session, port, name="live", **kwargs):
     """An emulator for external agents in a thread, writing tmp_path/name; its LiveResult lands in result."""
+    kwargs.setdefault("deadline_s", PATIENT_DEADLINE_S)
     experiment = load_experiment(spec)
     run = expand(experiment)[0]
     result = {}

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from runs.cli import main
-from tests.test_live import free_port
+from tests.test_live import PATIENT_DEADLINE_S, free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,7 @@ def test_live_with_spawned_agents_gives_the_bytes_of_testbed_run(tmp_path, exper
     spec = str(ROOT / "runs/experiments" / experiment)
     assert main(["run", spec, "--out", str(tmp_path / "inproc"), "--quiet", "--runs", "1", *overrides]) == 0
     assert main(["live", spec, "--out", str(tmp_path / "live"), "--listen", f"tcp/127.0.0.1:{free_port()}",
-                 *overrides]) == 0
+                 "--deadline-s", str(PATIENT_DEADLINE_S), *overrides]) == 0
     assert digests(tmp_path / "live") == digests(tmp_path / "inproc")
 
 
