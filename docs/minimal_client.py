@@ -86,5 +86,6 @@ if __name__ == "__main__":
     parser.add_argument("--session", required=True)
     parser.add_argument("--connect", required=True)
     parser.add_argument("--robot", type=int, required=True)
+    parser.add_argument("--timeout-s", type=float, default=30.0, help="how long to wait for the emulator")
     args = parser.parse_args()
-    run(args.session, args.connect, args.robot)
+    run(args.session, args.connect, args.robot, timeout_s=args.timeout_s)

@@ -77,6 +77,9 @@ def test_lockstep_with_spawned_agents_equals_the_in_process_run(tmp_path):
     assert len(events["session"]) == 16  # not guessable: 64 random bits
 
 
+PATIENT_START_S = 120.0
+"""How long a test's agents wait for the emulator (30 s by default): a loaded machine's emulator can take
+longer to start, and the tests' own limits are 120 s."""
 PATIENT_DEADLINE_S = 30.0
 """The lockstep wait for an action in tests that compare a live run's bytes with the in-process run's: the
 default 2 s is a deadline a loaded CI machine can miss (a late tick reuses the last action, and the bytes
@@ -131,8 +134,8 @@ class ClockWatch:
 
 def agent_process(robot, session, port):
     return subprocess.Popen([sys.executable, "-m", "agents", "beacon", "--robot", str(robot), "--session", session,
-                             "--connect", f"tcp/127.0.0.1:{port}"], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                             "--connect", f"tcp/127.0.0.1:{port}", "--timeout-s", str(PATIENT_START_S)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def test_killing_an_agent_mid_run_stops_that_robot_and_the_run_goes_on(tmp_path):

@@ -13,7 +13,7 @@ import pytest
 
 from agents.wire import WireError, decode_action, decode_info, decode_observation
 from runs.cli import main
-from tests.test_live import agent_process, digest, free_port, spec_file, start_external, stop
+from tests.test_live import PATIENT_START_S, agent_process, digest, free_port, spec_file, start_external, stop
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,7 +41,8 @@ def test_the_minimal_client_in_docs_drives_a_live_run(tmp_path):
     thread, result = start_external(tmp_path, spec, session, port)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     clients = [subprocess.Popen([sys.executable, str(ROOT / "docs/minimal_client.py"), "--session", session,
-                                 "--connect", f"tcp/127.0.0.1:{port}", "--robot", str(r)], cwd=ROOT / "docs",
+                                 "--connect", f"tcp/127.0.0.1:{port}", "--robot", str(r),
+                                 "--timeout-s", str(PATIENT_START_S)], cwd=ROOT / "docs",
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for r in range(2)]
     thread.join(timeout=120)
     outputs = [c.communicate(timeout=30) for c in clients]
@@ -66,7 +67,8 @@ def test_an_oversize_frame_is_dropped_and_counted_and_the_run_goes_on(tmp_path):
         action = client.drive(obs, info)
         return {**action, "tx": [{"payload": "ab" * 29, "destination": 65535},
                                  {"payload": "ab" * 3, "destination": 65535}]}
-    workers = [threading.Thread(target=client.run, args=(session, f"tcp/127.0.0.1:{port}", r, oversize), daemon=True)
+    workers = [threading.Thread(target=client.run, daemon=True,
+                                args=(session, f"tcp/127.0.0.1:{port}", r, oversize, PATIENT_START_S))
                for r in range(2)]
     for w in workers:
         w.start()
