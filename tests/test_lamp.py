@@ -2,6 +2,7 @@
 
 import hashlib
 import math
+import random
 from pathlib import Path
 
 import pandas as pd
@@ -190,6 +191,23 @@ def test_allocation_holds_an_available_position_and_leaves_an_unavailable_one():
     assert allocate((0.0, 0.2), [], SLOTS, 0.03) == SLOTS[0]
     # everything taken by others: nothing to do
     assert allocate((1.0, 1.0), [(s.x_m, s.y_m) for s in SLOTS], SLOTS, 0.03) is None
+
+
+def test_allocation_breaks_a_tie_of_distances_by_the_slots_coordinates():
+    """Two open slots as far from the robot: the one with the smaller x, then y (the key the nearest is taken
+    by), wherever they come in the list."""
+    ties = [Slot(0.1, 0.0, 0.0, 1), Slot(-0.1, 0.0, 0.0, 1), Slot(0.0, 0.1, 0.0, 1), Slot(0.0, -0.1, 0.0, 1)]
+    for order in (ties, ties[::-1], ties[1:] + ties[:1]):
+        assert allocate((0.0, 0.0), [], order, 0.03) == ties[1]
+    rng = random.Random(2)
+    for _ in range(500):  # on a grid of 1 cm, ties of distance are common
+        slots = [Slot(rng.randint(-5, 5) / 100, rng.randint(-5, 5) / 100, 0.0, 1) for _ in range(6)]
+        me = (rng.randint(-5, 5) / 100, rng.randint(-5, 5) / 100)
+        distances = [math.dist(me, (s.x_m, s.y_m)) for s in slots]
+        holding = [s for s, d in zip(slots, distances, strict=True) if d < 0.005]
+        expected = holding[0] if holding else min(zip(distances, [(s.x_m, s.y_m) for s in slots], slots, strict=True),
+                                                  key=lambda t: t[:2])[2]
+        assert allocate(me, [], slots, 0.005) == expected
 
 
 def test_shipped_configurations_have_ten_layered_positions():
