@@ -23,8 +23,8 @@ import numpy as np
 def filled_at_once(cls: type) -> type:
     """A frozen dataclass whose ``__init__`` fills the instance's ``__dict__`` in one call: the same fields,
     defaults and instances, without the frozen ``__init__``'s ``object.__setattr__`` for every field. For the
-    records made at every control tick (an ``Observation`` cost 2.3 us to make, 0.7 us so; the lamp makes
-    one and an ``Action`` 156 times a simulated second). Only for plain fields with plain defaults."""
+    records made at every control tick (an ``Observation`` cost 2.3 us to make, 1.3-1.5 us so; the lamp
+    makes one and an ``Action`` 156 times a simulated second). Only for plain fields with plain defaults."""
     names, defaults = [], {}
     for f in dataclasses.fields(cls):
         if f.default_factory is not dataclasses.MISSING or not f.init or f.kw_only:
@@ -36,7 +36,7 @@ def filled_at_once(cls: type) -> type:
     source = f"def __init__(self, {', '.join(names)}):\n    self.__dict__.update({fill})\n"
     exec(source, defaults)  # (how dataclasses itself makes __init__)
     init = defaults["__init__"]
-    init.__qualname__, init.__doc__ = f"{cls.__qualname__}.__init__", cls.__init__.__doc__
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
     cls.__init__ = init
     return cls
 
