@@ -119,6 +119,8 @@ class RandomWalkPopulation:
         self.compiled = compiled
 
     def reset(self, info: PopulationInfo) -> None:
+        if self.compiled:  # loaded now, not inside the first tick: a live agent's tick has a wall-clock deadline
+            warm()
         self.info, self.p, self.rng = info, RandomWalkParams.of(info.params), info.rng
         spec, n = info.platform, len(info.robot_ids)
         self.left, self.right = (np.array(side, np.intp) for side in front_sensors(spec, self.p.front_half_angle_rad))
