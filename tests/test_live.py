@@ -37,6 +37,15 @@ trajectories = true
 """
 
 
+PATIENT_START_S = 120.0
+"""How long a test's agents wait for the emulator (30 s by default): a loaded machine's emulator can take
+longer to start, and the tests' own limits are 120 s."""
+PATIENT_DEADLINE_S = 30.0
+"""The lockstep wait for an action in tests that compare a live run's bytes with the in-process run's: the
+default 2 s is a deadline a loaded CI machine can miss (a late tick reuses the last action, and the bytes
+differ), and those tests are not about lateness. Tests of lost agents keep 2 s."""
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -75,15 +84,6 @@ def test_lockstep_with_spawned_agents_equals_the_in_process_run(tmp_path):
     events = json.loads((tmp_path / "live/live_events.json").read_text())
     assert events["lost_robots"] == [] and events["counters"].get("late", 0) == 0
     assert len(events["session"]) == 16  # not guessable: 64 random bits
-
-
-PATIENT_START_S = 120.0
-"""How long a test's agents wait for the emulator (30 s by default): a loaded machine's emulator can take
-longer to start, and the tests' own limits are 120 s."""
-PATIENT_DEADLINE_S = 30.0
-"""The lockstep wait for an action in tests that compare a live run's bytes with the in-process run's: the
-default 2 s is a deadline a loaded CI machine can miss (a late tick reuses the last action, and the bytes
-differ), and those tests are not about lateness. Tests of lost agents keep 2 s."""
 
 
 def start_external(tmp_path, spec, session, port, name="live", **kwargs):
