@@ -152,15 +152,19 @@ class DifferentialDrive:
                  model: DriveModel = "joint") -> None:
         self.body, self.platform, self.table = body, platform, table
         self.index = table.add(platform)
+        self.limit_rad_s = platform.spec.max_wheel_speed_rad_s
         force = platform.drive_force_n
         self.control: pymunk.Body | None = None  # the explicit model has no control body
         if model == "joint":
             self.control, _, _ = add_floor_friction(space, body, force, force * platform.spec.axle_m / 2)
 
     def command(self, left_rad_s: float, right_rad_s: float) -> None:
-        limit = self.platform.spec.max_wheel_speed_rad_s
-        self.table.arrays().wheels_rad_s[self.index] = (min(max(float(left_rad_s), -limit), limit),
-                                                        min(max(float(right_rad_s), -limit), limit))
+        """Each speed clamped to the platform's limit (what ``min(max(v, -limit), limit)`` gives, NaN included),
+        written element by element: a tuple assigned to the row cost three times as much, at every tick."""
+        limit, left, right = self.limit_rad_s, float(left_rad_s), float(right_rad_s)
+        wheels, i = self.table.arrays().wheels_rad_s, self.index
+        wheels[i, 0] = -limit if left < -limit else limit if left > limit else left
+        wheels[i, 1] = -limit if right < -limit else limit if right > limit else right
 
     @property
     def wheels_rad_s(self) -> tuple[float, float]:
