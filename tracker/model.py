@@ -66,24 +66,28 @@ class AnalyticTracker:
         self.frame_number = 0
 
     def frame(self, t_s: float, poses: np.ndarray, visible: np.ndarray | None = None) -> TrackerFrame:
-        """A frame from (N, 3) true poses; ``visible`` masks robots outside the camera's view."""
+        """A frame from (N, 3) true poses; ``visible`` masks robots outside the camera's view.
+
+        The per-robot choices are made on Python lists: for the ten robots of a lamp run, numpy's fixed
+        cost per call (``where``, ``sum``, ``flatnonzero`` on ten values) was most of the frame."""
         p = self.params
         poses = np.asarray(poses, float).reshape(-1, 3)
         n = len(poses)
         d = np.hypot(poses[:, None, 0] - poses[None, :, 0], poses[:, None, 1] - poses[None, :, 1])
-        np.fill_diagonal(d, np.inf)
-        touching = d.min(axis=1, initial=np.inf) < p.contact_distance_m
-        drop = self.rng.random(n) < np.where(touching, p.contact_dropout_prob, p.dropout_prob)
+        d.flat[::n + 1] = np.inf  # (np.fill_diagonal's assignment)
+        touching = (d.min(axis=1, initial=np.inf) < p.contact_distance_m).tolist()
+        alone_p, contact_p = p.dropout_prob, p.contact_dropout_prob
+        drop = [u < (contact_p if t else alone_p) for u, t in zip(self.rng.random(n).tolist(), touching,
+                                                                     strict=True)]
         error = self.rng.normal(0.0, p.position_sigma_m, (n, 2))
         heading_error = self.rng.normal(0.0, p.heading_sigma_rad, n)
-        keep = ~drop if visible is None else ~drop & visible
+        shown = [True] * n if visible is None else np.asarray(visible, bool).reshape(n).tolist()
         # Plain floats from whole columns (the same sums as element by element): indexing numpy scalars
         # robot by robot cost half the frame.
         xs, ys = (poses[:, 0] + error[:, 0]).tolist(), (poses[:, 1] + error[:, 1]).tolist()
         headings = (poses[:, 2] + heading_error).tolist() if p.heading else [None] * n
-        merged = touching.tolist()
-        tracks = tuple(Track(i, xs[i], ys[i], headings[i], merged=merged[i]) for i in np.flatnonzero(keep).tolist())
-        frame = TrackerFrame(t_s, self.frame_number, tracks,
-                             {"dropped": int(drop.sum()), "touching": int(touching.sum())})
+        tracks = tuple(Track(i, xs[i], ys[i], headings[i], merged=touching[i]) for i in range(n)
+                       if shown[i] and not drop[i])
+        frame = TrackerFrame(t_s, self.frame_number, tracks, {"dropped": sum(drop), "touching": sum(touching)})
         self.frame_number += 1
         return frame
