@@ -100,6 +100,8 @@ class World:
         self.robots: list[Robot] = []
         self.drives = DriveTable()
         self.bodies = BodyTable(self.space)
+        self._poses: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros((0, 3)))
+        """The last read's state and the poses made of it (``poses``)."""
         self._odometer_m = np.zeros(8)
         self._by_shape: dict[pymunk.Shape, Robot] = {}
         self.inboxes: dict[int, list[RxFrame]] = {}
@@ -330,10 +332,12 @@ class World:
         """(N, 3) array of x, y, heading: each robot's ``pose``, from the physics step's one batch read
         (``BodyTable.current``) instead of two pymunk calls a robot (the tracker, the recorder and the
         lamp's monitor each ask ten times a second)."""
-        self.bodies.current(self.physics_steps)
-        out = self.bodies.poses()  # a new array: its heading column is wrapped in place
-        out[:, 2] = [math.remainder(a, math.tau) for a in out[:, 2].tolist()]
-        return out
+        state = self.bodies.current(self.physics_steps)  # (every read is a new array: it tells one step's poses)
+        if self._poses[0] is not state or len(self._poses[1]) != len(self.robots):
+            out = self.bodies.poses()  # a new array: its heading column is wrapped in place
+            out[:, 2] = [math.remainder(a, math.tau) for a in out[:, 2].tolist()]
+            self._poses = (state, out)
+        return self._poses[1].copy()  # (the three who ask between two steps get one gather, each its own array)
 
     # --- processes ----------------------------------------------------------------------
     def _physics(self) -> Iterator[simpy.Event]:
