@@ -112,12 +112,14 @@ def readings(robot, scene) -> list[float] | None:
     if not (enabled and segment_query_compiled.enabled and proximity_compiled.enabled and floor_compiled.enabled):
         return None
     shapes = scene.shapes()
-    if shapes is None or not robot.proximity.angles or type(robot.arena).reflectance_at is not Arena.reflectance_at:
+    if shapes is None:
         return None
     proximity, floor, encoders = robot.proximity, robot.floor, robot.encoders
     noise = (proximity.noise, floor.noise, encoders.noise)
     kit = robot.sensing_kit
     if kit is None or kit[2] != noise:  # made at the first tick, and again if a sensor's noise was switched
+        if not proximity.angles or type(robot.arena).reflectance_at is not Arena.reflectance_at:
+            return None  # (a robot's sensors and arena do not change: checked until a kit is made)
         kit = robot.sensing_kit = (kit_of(robot, robot.arena),
                                    np.zeros(len(proximity.angles) + len(floor.offsets) + 2), noise)
     values, out, _ = kit
