@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from agents.api import Action
@@ -39,6 +40,19 @@ def test_wheel_commands_are_clipped_to_the_platform(drive):
     robot.act(Action(wheels=(100.0, 100.0)))
     world.run(1.0)
     assert robot.body.velocity.x == pytest.approx(EPUCK.spec.max_speed_m_s)
+
+
+def test_a_command_is_clamped_as_min_and_max_clamp_it():
+    _, robot = lone_robot()
+    limit = EPUCK.spec.max_wheel_speed_rad_s
+    values = [0.0, -0.0, 1.5, -1.5, limit, -limit, limit * (1 + 1e-16), 100.0, -100.0, math.inf, -math.inf,
+              math.nan, np.float32(2.5), np.float64(-7.0), 3]
+    for left in values:
+        for right in values:
+            robot.act(Action(wheels=(left, right)))
+            written = robot.drive.table.wheels_rad_s[robot.drive.index].tolist()
+            expected = [min(max(float(v), -limit), limit) for v in (left, right)]
+            assert repr(written) == repr(expected)  # (repr: NaN and the sign of zero too)
 
 
 @drives
@@ -235,3 +249,30 @@ def test_a_robot_driving_into_a_wall_at_an_angle_slides_along_it_slower_with_wal
         return robot.pose[0]
     assert x_after_4_s(0.0) == pytest.approx(0.5 + 4.0 * 0.375 * math.cos(math.radians(30)), abs=0.05)
     assert x_after_4_s(1.0) < x_after_4_s(0.0) - 0.1
+
+
+def test_world_poses_are_each_robots_pose_and_a_new_array_each_time():
+    """Poses are gathered once per physics step (``World.poses``): every call between two steps, after a robot
+    is carried by hand, or added, still gives each robot's own ``pose``, in an array of the caller's own."""
+    world = World(Arena(area_m=(2.0, 2.0)), seed=3, sensor_noise=False)
+    robots = [world.add_robot(EPUCK, (0.3 + 0.2 * i, 0.5, 0.3 * i)) for i in range(3)]
+    for i, robot in enumerate(robots):
+        robot.act(Action(wheels=(2.0 + i, -1.0)))
+    seen = []
+
+    def check(t_s: float) -> None:
+        first, second = world.poses(), world.poses()
+        assert first is not second
+        expected = [robot.pose for robot in world.robots]
+        assert first.tolist() == second.tolist() == [list(p) for p in expected]
+        first[:] = np.nan  # the caller's own array: the next call is not changed
+        assert world.poses().tolist() == [list(p) for p in expected]
+        seen.append(t_s)
+    world.every(0.005, check)  # twice per physics step
+    world.run(0.5)
+    robots[1].carry_to((1.5, 1.5, 1.0))
+    assert world.poses()[1].tolist() == [1.5, 1.5, 1.0]
+    world.add_robot(EPUCK, (1.0, 1.0, 0.0))
+    assert len(world.poses()) == 4
+    world.run(1.0)
+    assert len(seen) > 150

@@ -149,6 +149,41 @@ def test_analytic_model_error_dropout_and_contact():
     assert not any(t.track_id in (1, 2) for f in frames for t in f.tracks)
 
 
+def reference_frame(model: AnalyticTracker, t_s: float, poses: np.ndarray, visible: np.ndarray | None) -> TrackerFrame:
+    """The analytic frame written plainly in numpy, as it was before it moved its per-robot choices to lists."""
+    p = model.params
+    n = len(poses)
+    d = np.hypot(poses[:, None, 0] - poses[None, :, 0], poses[:, None, 1] - poses[None, :, 1])
+    np.fill_diagonal(d, np.inf)
+    touching = d.min(axis=1, initial=np.inf) < p.contact_distance_m
+    drop = model.rng.random(n) < np.where(touching, p.contact_dropout_prob, p.dropout_prob)
+    error = model.rng.normal(0.0, p.position_sigma_m, (n, 2))
+    heading_error = model.rng.normal(0.0, p.heading_sigma_rad, n)
+    keep = ~drop if visible is None else ~drop & visible
+    tracks = tuple(Track(int(i), float(poses[i, 0] + error[i, 0]), float(poses[i, 1] + error[i, 1]),
+                         float(poses[i, 2] + heading_error[i]) if p.heading else None, merged=bool(touching[i]))
+                   for i in np.flatnonzero(keep))
+    frame = TrackerFrame(t_s, model.frame_number, tracks, {"dropped": int(drop.sum()), "touching": int(touching.sum())})
+    model.frame_number += 1
+    return frame
+
+
+def test_analytic_frames_equal_the_plain_numpy_reference():
+    rng = np.random.default_rng(5)
+    for trial in range(400):
+        n = int(rng.integers(1, 14))
+        poses = rng.uniform(0, 0.3 if trial % 2 else 1.0, (n, 3))  # the small table: many robots touch
+        params = AnalyticTrackerParams(dropout_prob=float(rng.uniform(0, 0.5)),
+                                       contact_dropout_prob=float(rng.uniform(0, 1)), heading=trial % 3 == 0)
+        visible = None if trial % 4 else rng.random(n) < 0.8
+        seed = int(rng.integers(1 << 30))
+        ours = AnalyticTracker(params, np.random.default_rng(seed))
+        reference = AnalyticTracker(params, np.random.default_rng(seed))
+        for k in range(3):
+            frame, expected = ours.frame(0.1 * k, poses, visible), reference_frame(reference, 0.1 * k, poses, visible)
+            assert frame == expected and repr(frame) == repr(expected)  # (repr: the same types, -0.0 included)
+
+
 def test_analytic_model_calibrated_from_the_pipeline_reproduces_its_error(tmp_path):
     from runs.tracker_calibration import analytic_errors, calibrate, load_truth
 
