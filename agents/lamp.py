@@ -220,7 +220,7 @@ class LampAgent:
         then = next(((x, y) for t, x, y in reversed(self.history) if t <= t_s - self.fix_age_s), (self.x, self.y))
         dx, dy = fix[0] - then[0], fix[1] - then[1]  # the correction, applied to the whole odometry track
         self.x, self.y = self.x + dx, self.y + dy
-        self.history = deque((t, x + dx, y + dy) for t, x, y in self.history)
+        self.history = deque([(t, x + dx, y + dy) for t, x, y in self.history])  # (a list: faster than a generator)
         self.localized = True
 
     def _handover(self, t_s: float) -> None:

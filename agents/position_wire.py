@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 MAGIC = 0xA5
 HEADER_BYTES = 4
@@ -55,8 +56,9 @@ class PacketLayout:
     def as_dict(self) -> dict:
         return {"resolution_m": self.resolution_m, "origin_m": list(self.origin_m), "extent_m": list(self.extent_m)}
 
-    @property
+    @cached_property
     def bits(self) -> tuple[int, int]:
+        """Bits per coordinate (x, y); kept, as every packet encoded or decoded asks twice."""
         return tuple(max(1, math.ceil(math.log2(e / self.resolution_m + 1))) for e in self.extent_m)
 
     def size_bytes(self, robots: int) -> int:
@@ -121,10 +123,14 @@ class PositionPacket:
         mask = int.from_bytes(payload[HEADER_BYTES:HEADER_BYTES + mask_bytes], "little")
         bits = int.from_bytes(payload[HEADER_BYTES + mask_bytes:], "little")
         bx, by = layout.bits
+        x_mask, y_mask, stride = 2**bx - 1, 2**by - 1, bx + by
+        (x0, y0), resolution = layout.origin_m, layout.resolution_m
         positions: list[tuple[float, float] | None] = []
         for i in range(n):
-            word = bits >> (i * (bx + by))
-            qx, qy = word & (2**bx - 1), (word >> bx) & (2**by - 1)
-            positions.append((round(layout.origin_m[0] + qx * layout.resolution_m, 9),
-                              round(layout.origin_m[1] + qy * layout.resolution_m, 9)) if mask >> i & 1 else None)
+            if mask >> i & 1:
+                word = bits >> (i * stride)
+                positions.append((round(x0 + (word & x_mask) * resolution, 9),
+                                  round(y0 + ((word >> bx) & y_mask) * resolution, 9)))
+            else:
+                positions.append(None)
         return cls(sequence, tuple(positions), command)

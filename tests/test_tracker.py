@@ -125,6 +125,32 @@ def test_position_packet_round_trip_and_limits():
             PositionPacket.decode(bad)
 
 
+def reference_decode(payload: bytes, layout: PacketLayout) -> tuple:
+    """A well-formed packet's fields as the decoder first read them, robot by robot from the whole bit string."""
+    n, bx, by = payload[2], *layout.bits
+    mask = int.from_bytes(payload[4:4 + (n + 7) // 8], "little")
+    bits = int.from_bytes(payload[4 + (n + 7) // 8:], "little")
+    positions = []
+    for i in range(n):
+        word = bits >> (i * (bx + by))
+        qx, qy = word & (2**bx - 1), (word >> bx) & (2**by - 1)
+        positions.append((round(layout.origin_m[0] + qx * layout.resolution_m, 9),
+                          round(layout.origin_m[1] + qy * layout.resolution_m, 9)) if mask >> i & 1 else None)
+    return payload[1], tuple(positions), payload[3]
+
+
+def test_position_packets_decode_as_the_reference_decodes_them():
+    rng = np.random.default_rng(8)
+    for trial in range(300):
+        layout = PacketLayout.around((float(rng.uniform(0.2, 3.0)), float(rng.uniform(0.2, 3.0))),
+                                     float(rng.choice([0.005, 0.01, 0.02])), float(rng.uniform(0.0, 0.2)))
+        n = int(rng.integers(0, 40))
+        payload = bytes([0xA5, trial % 256, n, trial % 7]) + rng.integers(0, 256, layout.size_bytes(n) - 4,
+                                                                           dtype=np.uint8).tobytes()
+        packet = PositionPacket.decode(payload, layout)  # (any bits are a packet: what the air delivers)
+        assert (packet.sequence, packet.positions, packet.command) == reference_decode(payload, layout)
+
+
 def test_packet_layout_bits_follow_resolution():
     assert DEFAULT_LAYOUT.bits == (8, 7)
     fine = PacketLayout(resolution_m=0.005)
