@@ -42,13 +42,20 @@ class NormalDraws:
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
-        self._block = np.zeros(0)
+        self.block = np.zeros(0)
+        """The values drawn ahead (``reserve``'s are in it)."""
         self._at = 0
 
     def take(self, n: int) -> np.ndarray:
+        at = self.reserve(n)
+        return self.block[at:at + n]
+
+    def reserve(self, n: int) -> int:
+        """Take ``n`` values without slicing them out: they are ``block[at:at + n]`` for the ``at`` returned,
+        until the next call (a compiled caller reads them there: a slice cost a third of a take)."""
         at = self._at
-        if at + n > len(self._block):
-            self._block = np.concatenate([self._block[at:], self.rng.standard_normal(max(self.BLOCK, n))])
+        if at + n > len(self.block):
+            self.block = np.concatenate([self.block[at:], self.rng.standard_normal(max(self.BLOCK, n))])
             at = 0
         self._at = at + n
-        return self._block[at:at + n]
+        return at

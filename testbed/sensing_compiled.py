@@ -54,12 +54,17 @@ _compiled = False
 
 def _sense(own: int, centres: np.ndarray, headings: np.ndarray, heading: float, radii: np.ndarray,
            segments: np.ndarray, kit: np.ndarray, wheel_angle_rad: np.ndarray, encoder: np.ndarray,
-           ir_draws: np.ndarray, floor_draws: np.ndarray, encoder_draws: np.ndarray, out: np.ndarray) -> None:
+           ir_at: int, ir_block: np.ndarray, floor_at: int, floor_block: np.ndarray, encoder_at: int,
+           encoder_block: np.ndarray, out: np.ndarray) -> None:
     """Robot ``own``'s readings into ``out``: IR, then floor, then the two encoder counts. ``centres`` and
     ``headings``: every robot's, as the sweep takes them (``RayScene``); ``heading``: the robot's in
     [-pi, pi] (``Robot.pose``'s, which the floor takes); ``encoder``: the wheels' last true rotations and
-    slips (steps), updated."""
+    slips (steps), updated; each sensor's normal draws from ``*_at`` in its ``*_block``
+    (``NormalDraws.reserve``)."""
     k, t, m = int(kit[K_IR]), int(kit[K_TABLE]), int(kit[K_FLOOR])
+    ir_draws = ir_block[ir_at:ir_at + k]
+    floor_draws = floor_block[floor_at:floor_at + m]
+    encoder_draws = encoder_block[encoder_at:encoder_at + 2]
     ir = kit[K_ARRAYS:K_ARRAYS + 3 * k].reshape(k, 3)
     table = kit[K_ARRAYS + 3 * k:K_ARRAYS + 3 * k + 3 * t].reshape(t, 3)
     floor = kit[K_ARRAYS + 3 * k + 3 * t:K_ARRAYS + 3 * k + 3 * t + 2 * m].reshape(m, 2)
@@ -126,11 +131,13 @@ def readings(robot, scene) -> list[float] | None:
     _, centres, headings = scene.body_state()
     if not _compiled:
         _compile()
+    k, m = len(proximity.angles), len(floor.offsets)
+    ir, fl, en = proximity.draws, floor.draws, encoders.draws
     _sense(robot.id, centres, headings, math.remainder(headings[robot.id], math.tau), *shapes, values,
            robot.drive.table.arrays().wheel_angle_rad, encoders.state,
-           proximity.draws.take(len(proximity.angles)) if proximity.noise else proximity._no_draws,
-           floor.draws.take(len(floor.offsets)) if floor.noise else floor._no_draws,
-           encoders.draws.take(2) if encoders.noise else NO_DRAWS, out)
+           *((ir.reserve(k), ir.block) if proximity.noise else (0, proximity._no_draws)),  # (reserved first:
+           *((fl.reserve(m), fl.block) if floor.noise else (0, floor._no_draws)),  # it may draw a new block)
+           *((en.reserve(2), en.block) if encoders.noise else (0, NO_DRAWS)), out)
     return out.tolist()
 
 
@@ -155,4 +162,4 @@ def warm() -> None:
     if not _compiled:
         _compile()
     _sense(0, np.zeros((2, 2)), np.zeros(2), 0.0, np.full(2, 0.1), segments, kit, np.zeros((2, 2)), np.zeros(4),
-           np.zeros(1), np.zeros(1), np.zeros(2), np.zeros(4))
+           0, np.zeros(1), 0, np.zeros(1), 0, np.zeros(2), np.zeros(4))

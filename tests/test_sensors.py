@@ -211,6 +211,15 @@ def test_normal_draws_from_blocks_are_the_generators_draws_call_by_call():
     taken = [draws.take(n).tobytes() for n in sizes]
     assert taken == [direct.standard_normal(n).tobytes() for n in sizes]
     assert sum(sizes) > 4 * NormalDraws.BLOCK
+    reserving, direct = NormalDraws(np.random.default_rng(12)), np.random.default_rng(12)
+    mixed = []  # reserve (the fused sensing's: read the block after the call) and take in turn, as robots mix
+    for k, n in enumerate(sizes):
+        if k % 3:
+            at = reserving.reserve(n)
+            mixed.append(reserving.block[at:at + n].tobytes())
+        else:
+            mixed.append(reserving.take(n).tobytes())
+    assert mixed == taken
 
 
 @pytest.mark.parametrize("lines", [True, False])
