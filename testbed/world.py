@@ -488,28 +488,33 @@ class World:
         self.pymunk_wall_s += time.perf_counter() - start
 
     def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[simpy.Event]:
-        yield self.env.timeout(phase_s)
+        env, clock, robot_id = self.env, time.perf_counter, robot.id
+        inbox = self.inboxes[robot_id]  # (the world's list for the robot: emptied in place, never replaced)
+        yield env.timeout(phase_s)
         tick = 0
         while robot.alive:
-            start = time.perf_counter()
-            inbox = self.inboxes[robot.id]
-            rx, inbox[:] = tuple(inbox), []
-            obs = robot.observe(self.env.now, tick, rx)
-            if robot.id in self.extra_sensors:
-                obs = replace(obs, **{k: read(self.env.now) for k, read in self.extra_sensors[robot.id].items()})
-            stepped = time.perf_counter()
+            start = clock()
+            now = env.now
+            rx = ()
+            if inbox:  # (most ticks nothing arrived)
+                rx = tuple(inbox)
+                inbox.clear()
+            obs = robot.observe(now, tick, rx)
+            if robot_id in self.extra_sensors:
+                obs = replace(obs, **{k: read(now) for k, read in self.extra_sensors[robot_id].items()})
+            stepped = clock()
             action: Action = agent.step(obs)
-            self.agent_wall_s += time.perf_counter() - stepped
-            robot.act(action, self.env.now)
+            self.agent_wall_s += clock() - stepped
+            robot.act(action, now)
             for frame in action.tx:
                 if self.radio is None:
                     self.unsent_frames += 1
                 else:
-                    self.radio.send(robot.id, frame.payload, frame.destination)
+                    self.radio.send(robot_id, frame.payload, frame.destination)
             tick += 1
             robot.counters.ticks = tick
-            self.control_wall_s += time.perf_counter() - start
-            yield self.env.timeout(phase_s + tick * period_s - self.env.now)
+            self.control_wall_s += clock() - start
+            yield env.timeout(phase_s + tick * period_s - env.now)
 
     # --- collision bookkeeping --------------------------------------------------------
     def _robot_robot(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:
