@@ -15,8 +15,9 @@ physics step (``RayScene.body_state``), which the sweep alone used too. A
 robot's constants (IR geometry and lookup table, floor sensor offsets, the
 platform's floor and encoder figures, the arena's floor, its row of wheel
 angles) are packed once into one float array, its ``kit``
-(``kit_of``; the ``K_*`` offsets below name its fields): numba's call cost
-grows with the number of arguments, about 0.4 us each.
+(``kit_of``; the ``K_*`` offsets below name its fields): a numba call costs
+about 0.4 us and 0.05-0.1 us more per array argument (0.02 per float), measured
+on this project's VM in 2026-12; the fewer arrays, the cheaper the tick.
 
 numba keys a cached kernel on a hash of its own file's source, not on the
 loops it calls: after editing one of those (the sweep, the IR table lookup,
