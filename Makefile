@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= results/lamp_small
 
-.PHONY: run test bench profile calibrate docs lint clean clean-kernels
+.PHONY: run test chromium bench profile calibrate docs lint clean clean-kernels
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -19,7 +19,7 @@ run: $(VENV)/.installed
 	$(BIN)/testbed plot $(OUT) --out $(OUT)/schemes.png
 	$(BIN)/testbed render $(OUT) --run 0000 --out $(OUT)/trajectories.png
 
-test: $(VENV)/.installed
+test: $(VENV)/.installed chromium
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -n auto
 
@@ -32,6 +32,14 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/sweep.py
 	$(BIN)/python bench/scale.py
 	$(BIN)/python bench/view.py
+
+# The browser tests (tests/test_view.py) drive Debian's chromium through Playwright (Playwright's own browser
+# download is not reachable here): installed with apt when there is none and TESTBED_CHROMIUM names no other.
+chromium:
+	@command -v chromium >/dev/null || [ -n "$${TESTBED_CHROMIUM:-}" ] || { \
+	    if [ "$$(id -u)" = 0 ]; then sudo=; else sudo=sudo; fi; \
+	    echo "installing Debian's chromium for the browser tests"; \
+	    $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq chromium >/dev/null; }
 
 calibrate: $(VENV)/.installed
 	$(BIN)/testbed radio calibrate --runs 100 --work results/radio_calibration

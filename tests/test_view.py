@@ -28,7 +28,7 @@ CHROMIUM = os.environ.get("TESTBED_CHROMIUM") or shutil.which("chromium") or "/u
 def browser():
     from playwright.sync_api import sync_playwright
 
-    assert Path(CHROMIUM).exists(), ("these tests need Debian's chromium (apt install chromium; .ci/run installs "
+    assert Path(CHROMIUM).exists(), ("these tests need Debian's chromium (apt install chromium; make test installs "
                                      "it) or TESTBED_CHROMIUM set to a Chromium binary")
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
