@@ -35,10 +35,13 @@
    the protocol's (a run ends when its configurations form or time out);
    the simulated seconds per run are printed so the two can be compared.
    On 2026-12-17 the 800 runs measured 1,409 s where 8 and 16 runs had
-   extrapolated to about 900.
+   extrapolated to about 900; on 2026-12-22, 8 and 16 runs extrapolated to
+   1,003 s for one tree and 645 s for its parent, whose whole protocols
+   measured 914 s and 1,011 s: for a before/after ratio, use ``--full``.
 
-3. With ``--before REV``: the same protocol subset on a worktree of REV (an
-   earlier commit: the code before an optimization), just after this tree's,
+3. With ``--before REV``: the same protocol subset (with ``--full``, all
+   800 runs) on a worktree of REV (an earlier commit: the code before an
+   optimization), just after this tree's,
    and ``--rounds`` rounds of the one-run rates, this tree's and then REV's,
    alternating, each in a fresh process: the ratio of each round, and their
    median. (On this shared VM the speed drifted by half within one
@@ -143,11 +146,11 @@ def tree_rates(tree: Path, repeat: int) -> dict:
                          "print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e)))")
 
 
-def tree_protocol_s(tree: Path, subset: int, jobs: int) -> dict:
+def tree_protocol_s(tree: Path, subset: int, full: bool, jobs: int) -> dict:
     """``protocol_wall_s`` on ``tree``, its kernels compiled first: a fresh worktree has no numba cache, and
     its workers would compile them inside the timed protocol (26 s for every kernel, measured here)."""
     in_tree(tree, "from runs.kernels import warm_all; warm_all(); print(json.dumps({}))")
-    return in_tree(tree, f"ran, w, total, linear, _ = bench.protocol_wall_s({subset}, False, {jobs}); "
+    return in_tree(tree, f"ran, w, total, linear, _ = bench.protocol_wall_s({subset}, {full}, {jobs}); "
                          "print(json.dumps(dict(ran=ran, protocol_s=total, linear_s=linear)))")
 
 
@@ -236,13 +239,15 @@ def main() -> None:
             tree = Path(tmp) / "before"
             subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), args.before], cwd=ROOT, check=True)
             try:
-                old_protocol = tree_protocol_s(tree, args.subset, args.jobs)  # just after this tree's
+                old_protocol = tree_protocol_s(tree, args.subset, args.full, args.jobs)  # just after this tree's
                 rounds = side_by_side(tree, args.rounds, args.repeat)
             finally:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
-        print(f"before ({args.before}): protocol 800 runs extrapolated from {old_protocol['ran']}: "
-              f"{old_protocol['protocol_s']:.0f} s (linearly {old_protocol['linear_s']:.0f} s), measured just after "
-              f"this tree's; after/before protocol wall {total / old_protocol['protocol_s']:.2f}")
+        how = (f"measured: {old_protocol['ran']} runs in {old_protocol['protocol_s']:.0f} s" if args.full else
+               f"extrapolated from {old_protocol['ran']}: {old_protocol['protocol_s']:.0f} s (linearly "
+               f"{old_protocol['linear_s']:.0f} s)")
+        print(f"before ({args.before}): protocol {how}, just after this tree's; after/before protocol wall "
+              f"{total / old_protocol['protocol_s']:.2f}")
         for k, (new, old) in enumerate(rounds):
             print(f"  round {k + 1}, one run each, this tree then {args.before}: rtf {new['rtf']:.0f} vs "
                   f"{old['rtf']:.0f} (e-puck, {new['rtf'] / old['rtf']:.2f}), {new['rtf_generic']:.0f} vs "
