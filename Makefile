@@ -35,8 +35,11 @@ bench: $(VENV)/.installed
 
 # The browser tests (tests/test_view.py) drive Debian's chromium through Playwright (Playwright's own browser
 # download is not reachable here): installed with apt when there is none and TESTBED_CHROMIUM names no other.
+# Without apt (not Debian), it says so and the browser tests fail with the same advice.
 chromium:
 	@command -v chromium >/dev/null || [ -n "$${TESTBED_CHROMIUM:-}" ] || { \
+	    command -v apt-get >/dev/null || { echo "no chromium and no apt-get: install a Chromium and set" \
+	        "TESTBED_CHROMIUM to its binary, or the browser tests (tests/test_view.py) fail"; exit 0; }; \
 	    if [ "$$(id -u)" = 0 ]; then sudo=; else sudo=sudo; fi; \
 	    echo "installing Debian's chromium for the browser tests"; \
 	    $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq chromium >/dev/null; }
