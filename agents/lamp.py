@@ -141,6 +141,14 @@ class LampAgent:
                                           backoff_s=tuple(p.escape_backoff_s), turn_first=p.escape_turn_first,
                                           forward_s=tuple(p.escape_forward_s) if p.escape_forward_s else None)
 
+    def set_targets(self, layer: int, slots: list) -> None:
+        """The slots of ``layer`` ([x_m, y_m, heading_rad, layer] each), as if the agent had been made with them:
+        only before the layer's command has arrived (``runs.branching``: runs that share their start with
+        other configurations get theirs where the start ends)."""
+        if self.command >= layer:
+            raise ValueError(f"layer {layer}'s command has arrived already")
+        self.targets[int(layer)] = [Slot(x, y, h, int(lay)) for x, y, h, lay in slots]
+
     def reset(self, info: AgentInfo) -> None:
         self.id, self.spec = info.robot_id, info.platform
         self.escape = Escape(info.platform, info.control_period_s, info.rng, self.escape_params)

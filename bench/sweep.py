@@ -54,7 +54,8 @@ def main() -> None:
     startup_s = time.perf_counter() - start
     walls, digests = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, backend in (("serial", LocalRuns(1)), ("local", LocalRuns(args.workers)),
+        for name, backend in (("serial", LocalRuns(1, share_starts=False)),  # (Dask runs each run alone too)
+                              ("local", LocalRuns(args.workers, share_starts=False)),
                               ("dask", DaskRuns(local_workers=args.workers))):
             out = Path(tmp) / name
             summary = run_experiment(spec, out, progress=False, backend=backend)

@@ -25,7 +25,7 @@ class Parser(argparse.ArgumentParser):
 
 
 def canonical_command(args: argparse.Namespace) -> list[str]:
-    """The part of the command line that determines the results (not --out, --jobs)."""
+    """The part of the command line that determines the results (not --out, --jobs, --no-shared-starts)."""
     cmd = ["testbed", "run", Path(args.experiment).name]
     if args.runs is not None:
         cmd += ["--runs", str(args.runs)]
@@ -57,7 +57,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         with second_interrupt_exits() as interrupt:
             summary = run_experiment(spec, out, jobs=args.jobs, command=canonical_command(args),
-                                     progress=not args.quiet, backend=backend)
+                                     progress=not args.quiet, backend=backend,
+                                     share_starts=not args.no_shared_starts)
     except KeyboardInterrupt as e:
         done = f"{e.finished} of {e.total} runs finished and kept" if hasattr(e, "finished") else "finished runs kept"
         print(f"interrupted: {done} in {out} (their tables written); rerun the same command to resume",
@@ -375,6 +376,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override a spec value, e.g. params.robots=5 or duration_s=60")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--no-shared-starts", action="store_true",
+                     help="simulate every run from its own start (by default, runs that differ only in parameters "
+                          "their scenario reads late, such as the lamp's first and second configurations, are "
+                          "simulated once up to that moment; the results are the same)")
     run.set_defaults(func=cmd_run)
 
     live = verbs.add_parser("live", help="run one run with each robot's agent in its own process over zenoh",

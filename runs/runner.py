@@ -29,6 +29,7 @@ import tomli_w
 from pydantic import ValidationError
 from tqdm import tqdm
 
+from runs import branching
 from runs.results import (
     dict_rows,
     discard_in_flight,
@@ -73,6 +74,16 @@ def execute(run: RunSpec) -> tuple[RunSpec, RunResult]:
         return run, result
     except Exception:
         return run, RunResult(status="error", metrics={}, robots=[], extra={"traceback": traceback.format_exc()})
+
+
+def execute_group(runs: list[RunSpec]) -> list[tuple[RunSpec, RunResult]]:
+    """Run a group of runs that differ only in their scenario's late parameters (``runs.branching``), sharing
+    their start where it can; each outcome is ``execute``'s."""
+    return branching.run_group(runs, execute)
+
+
+def late_params(scenario: str) -> tuple[str, ...]:
+    return getattr(get_scenario(scenario), "late_params", ())
 
 
 def resolved_toml(spec: ExperimentSpec) -> dict[str, Any]:
@@ -254,11 +265,15 @@ def _ignore_interrupts() -> None:
 class LocalRuns:
     """Runs in ``jobs`` spawned local processes (in this process when ``jobs`` is 1).
 
-    On an interrupt the parent takes the results that have finished, then ``stop`` terminates the workers
-    at once: queued runs are not started and the run a worker was in is dropped (it reruns on resume)."""
+    Runs that differ only in parameters their scenario reads late share their start (``runs.branching``;
+    ``share_starts`` off: every run from its own start, the same results): a worker takes such a group at a
+    time. On an interrupt the parent takes the results that have finished, then ``stop`` terminates the
+    workers at once: queued runs are not started and the run or group a worker was in is dropped (it reruns
+    on resume)."""
 
-    def __init__(self, jobs: int | None = None) -> None:
+    def __init__(self, jobs: int | None = None, share_starts: bool = True) -> None:
         self.jobs = jobs or os.cpu_count() or 1
+        self.share_starts = share_starts
         self._pool: Any = None
         self._pending: Any = None
 
@@ -269,13 +284,16 @@ class LocalRuns:
         self.stop()
 
     def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]:
-        if self.jobs <= 1 or len(todo) <= 1:
-            yield from map(execute, todo)
+        work = branching.groups(todo, late_params) if self.share_starts else [[run] for run in todo]
+        if self.jobs <= 1 or len(work) <= 1:
+            for group in work:
+                yield from execute_group(group)
             return
         context = multiprocessing.get_context("spawn")
-        self._pool = context.Pool(min(self.jobs, len(todo)), initializer=_ignore_interrupts)
-        self._pending = self._pool.imap_unordered(execute, todo, chunksize=1)
-        yield from self._pending
+        self._pool = context.Pool(min(self.jobs, len(work)), initializer=_ignore_interrupts)
+        self._pending = self._pool.imap_unordered(execute_group, work, chunksize=1)
+        for outcomes in self._pending:
+            yield from outcomes
         self._pool.close()
         self._pool.join()
         self._pool = self._pending = None
@@ -285,7 +303,7 @@ class LocalRuns:
         out = []
         while self._pending is not None:
             try:
-                out.append(self._pending.next(timeout=0))
+                out.extend(self._pending.next(timeout=0))
             except (multiprocessing.TimeoutError, StopIteration):
                 break
         return out
@@ -358,13 +376,14 @@ long sweep can be looked at before it ends (the final tables replace them)."""
 
 def run_experiment(spec: ExperimentSpec, out: Path, jobs: int | None = None, command: Iterable[str] = (),
                    progress: bool = True, backend: Backend | None = None,
-                   tables_every_s: float = TABLES_EVERY_S) -> Summary:
-    """Every run not yet checkpointed in ``out``, on ``backend`` (default: ``jobs`` local processes).
+                   tables_every_s: float = TABLES_EVERY_S, share_starts: bool = True) -> Summary:
+    """Every run not yet checkpointed in ``out``, on ``backend`` (default: ``jobs`` local processes, runs that
+    can share their start unless ``share_starts`` is off: ``LocalRuns``).
 
     The backend is opened before anything is written, so an unreachable cluster leaves no folder behind.
     """
     start = time.perf_counter()
-    with backend or LocalRuns(jobs) as runner:
+    with backend or LocalRuns(jobs, share_starts) as runner:
         runs, shown = prepare(spec, out, list(command))
         done = {p.stem for p in (out / PROGRESS).glob("*.json")} if (out / PROGRESS).exists() else set()
         todo = [r for r in runs if r.run_id not in done]

@@ -35,7 +35,8 @@ The basestation stands where seed 002 puts it, with the tracking computer
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Literal
+from collections.abc import Callable
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -60,6 +61,9 @@ from testbed.world import World
 from tracker.camera import Camera
 from tracker.model import AnalyticTrackerParams
 from tracker.service import PositionBroadcaster
+
+if TYPE_CHECKING:
+    from runs.branching import Branches
 
 
 class LampParams(Strict):
@@ -278,7 +282,13 @@ class LampScenario:
         except (OSError, ValueError) as e:
             raise SpecError("params.radio_file" if "radio" in str(e) else "params.tracker_file", str(e)) from None
 
-    def run(self, run: RunSpec) -> RunResult:
+    late_params: ClassVar[tuple[str, ...]] = ("first", "second")
+    """Parameters read only from a moment on (``runs.branching``): ``first`` when phase 1 starts, ``second``
+    when phase 2 does. Before, runs that differ in them alone are the same run."""
+
+    def run(self, run: RunSpec, branches: Branches | None = None) -> RunResult:
+        """One run; with ``branches``, a group of runs that differ in ``late_params`` only, sharing their start
+        (``runs.branching``): this process's run of them is returned."""
         p: LampParams = run.params
         first, second = self.shapes(p)
         arena = self.arena(p)
@@ -289,12 +299,14 @@ class LampScenario:
         poses = random_poses(p.robots, (inset, inset, arena.area_m[0] - inset, arena.area_m[1] - inset),
                              EPUCK.radius_m, world.streams.get("placement"))
         layout = self.packet_layout(p)
+        agents = []
         for pose in poses:
             robot = world.add_robot(EPUCK, pose)
             agent = make_agent("lamp", targets={1: first, 2: second}, robots=p.robots, scheme=p.scheme,
                                relay=p.relay, basestation=BASESTATION, layout=layout.as_dict(),
                                fill_tolerance_m=p.fill_tolerance_m, handover_s=p.handover_s if p.handover else None)
             world.add_agent(robot, agent)
+            agents.append(agent)
         # Tracker and basestation.
         tracker_params = p.tracker_params.with_file(p.tracker_file)
         outages = tuple(tuple(w) for w in p.tracker_outages)
@@ -312,11 +324,24 @@ class LampScenario:
         for robot_id, t in deaths:
             world.at(t, lambda _t, r=world.robots[robot_id]: (r.stop(), network.set_enabled(r.id, False)))
         received = self._count_tracker_packets(network, p)
-        phases = self._phases(world, broadcaster, p, (first, second))
+        shapes = [first, second]
+        branch = None if branches is None else lambda phase, t: self._branch(branches, phase, t, shapes, agents)
+        phases = self._phases(world, broadcaster, p, shapes, branch)
         recorder = TrajectoryRecorder(world, run.record.trajectory_rate_hz)
         limit = p.random_phase_s + 2 * p.phase_timeout_s + 1.0
         world.run(min(run.duration_s, limit))
+        if branches is not None:
+            run = branches.finish(world.env.now)
         return self._result(run, world, network, broadcaster, received, phases, recorder)
+
+    def _branch(self, branches: Branches, phase: int, t_s: float, shapes: list, agents: list) -> None:
+        """Phase ``phase`` starts: the group's runs part by its configuration (``first``, ``second``), and this
+        process's goes into the monitor's shapes and the agents' targets."""
+        name = self.late_params[phase - 1]
+        branches.split(name, t_s)
+        shapes[phase - 1] = self.shapes(branches.runs[0].params)[phase - 1]
+        for agent in agents:
+            agent.set_targets(phase, shapes[phase - 1])
 
     def _count_tracker_packets(self, network: RadioNetwork, p: LampParams) -> PacketCounts:
         """Tracker updates each robot got by its scheme's path, from the radio traffic alone (so it works
@@ -346,7 +371,10 @@ class LampScenario:
         network.send_listeners.append(on_send)
         return counts
 
-    def _phases(self, world: World, broadcaster: PositionBroadcaster, p: LampParams, shapes) -> dict:
+    def _phases(self, world: World, broadcaster: PositionBroadcaster, p: LampParams, shapes: list,
+                branch: Callable[[int, float], None] | None = None) -> dict:
+        """The phases' monitor; ``branch(phase, t)``, if given, is called as phase 1 and phase 2 start, before
+        anything reads their configuration."""
         state = {"phase": 0, "starts": [0.0, None, None], "times": [None, None], "filled": [0, 0], "status": "ok"}
         starts = state["starts"]  # when each phase began (None: not reached)
         tol = p.fill_tolerance_m
@@ -362,6 +390,8 @@ class LampScenario:
             phase = state["phase"]
             if phase == 0:
                 if t >= p.random_phase_s - 1e-9:
+                    if branch is not None:
+                        branch(1, t)
                     state["phase"], starts[1] = 1, t
                     broadcaster.command = 1
                 return
@@ -372,6 +402,8 @@ class LampScenario:
             if count == len(shapes[phase - 1]):
                 state["times"][phase - 1] = round(t - starts[phase], 6)
                 if phase == 1:
+                    if branch is not None:
+                        branch(2, t)
                     state["phase"], starts[2] = 2, t
                     broadcaster.command = 2
                 else:
