@@ -18,10 +18,35 @@ compiled call where pymunk's step wrapper would do nothing more
 
 from __future__ import annotations
 
+from heapq import heappush
+from typing import Any
+
 import simpy
+from simpy.core import BoundClass
+from simpy.events import NORMAL, Timeout
 
 
 class Kernel(simpy.Environment):
+    def __init__(self, initial_time: float = 0) -> None:
+        super().__init__(initial_time)
+        # SimPy binds its event classes (``env.timeout``, ``env.process``, ...) to the environment once, but only
+        # those in the instance's own class: in a subclass, every ``env.timeout`` made a new bound method.
+        for name, value in vars(simpy.Environment).items():
+            if type(value) is BoundClass:
+                setattr(self, name, getattr(self, name))
+        self.timeout = self._timeout
+
+    def _timeout(self, delay: float, value: Any = None) -> Timeout:
+        """``Timeout(env, delay, value)``, SimPy's own event with the same fields and the same place in the queue
+        (time, priority, event id), made in one call instead of three: the world's processes make one at every
+        control tick and physics step."""
+        if delay < 0:
+            raise ValueError(f"Negative delay {delay}")
+        event = Timeout.__new__(Timeout)
+        event.env, event.callbacks, event._value, event._delay, event._ok = self, [], value, delay, True
+        heappush(self._queue, (self._now + delay, NORMAL, next(self._eid), event))
+        return event
+
     def advance_to(self, t_s: float) -> None:
         """Set the clock to ``t_s``; the caller checked that no event is due at or before it."""
         self._now = t_s

@@ -379,10 +379,15 @@ class LampScenario:
         starts = state["starts"]  # when each phase began (None: not reached)
         tol = p.fill_tolerance_m
 
+        made: list = [None, None]  # the slots whose coordinates were last made into an array, and the array
+
         def filled(slots) -> int:
-            """Slots with a robot within ``tol``: one (slots, robots) array of the same distances."""
+            """Slots with a robot within ``tol``: one (slots, robots) array of the same distances (the slots'
+            array made once a phase: the monitor asks ten times a simulated second)."""
             poses = world.poses()
-            xy = np.array([(x, y) for x, y, _, _ in slots], float).reshape(-1, 2)
+            if made[0] is not slots:
+                made[:] = slots, np.array([(x, y) for x, y, _, _ in slots], float).reshape(-1, 2)
+            xy = made[1]
             d = np.hypot(poses[None, :, 0] - xy[:, 0:1], poses[None, :, 1] - xy[:, 1:2])
             return int((d.min(axis=1) < tol).sum())
 
