@@ -38,6 +38,10 @@
    extrapolated to about 900; on 2026-12-22, 8 and 16 runs extrapolated to
    1,003 s for one tree and 645 s for its parent, whose whole protocols
    measured 914 s and 1,011 s: for a before/after ratio, use ``--full``.
+   Measured twice, side by side: as ``testbed run`` runs it, the runs of a
+   replicate and scheme sharing their starts (``runs.branching``: one
+   random phase for four runs, one phase 1 for two), and then every run
+   from its own start (``--no-shared-starts``), the same results.
 
 3. With ``--before REV``: the same protocol subset (with ``--full``, all
    800 runs) on a worktree of REV (an earlier commit: the code before an
@@ -97,16 +101,19 @@ def median_run(repeat: int, tracker: str = "analytic",
     return runs[len(runs) // 2]
 
 
-def experiment_wall_s(replicates: int, jobs: int) -> tuple[int, float, float]:
+def experiment_wall_s(replicates: int, jobs: int, shared: bool = True) -> tuple[int, float, float]:
     """(runs, wall s, simulated s in all) of the protocol with ``replicates`` replicates of each combination
-    and scheme."""
+    and scheme; ``shared`` off: every run from its own start (``--no-shared-starts``; a tree older than
+    ``runs.branching`` always runs them so)."""
     spec = load_experiment(ROOT / "runs/experiments/lamp.toml", [f"replicates={replicates}"])
+    alone = {} if shared else {"share_starts": False}  # (only then: an older tree's runner lacks the argument)
     with tempfile.TemporaryDirectory() as tmp:
-        summary = run_experiment(spec, Path(tmp) / "lamp", jobs=jobs, progress=False)
+        summary = run_experiment(spec, Path(tmp) / "lamp", jobs=jobs, progress=False, **alone)
     return summary.ran, summary.wall_s, summary.sim_s
 
 
-def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, float, float, float]:
+def protocol_wall_s(subset: int, full: bool, jobs: int,
+                    shared: bool = True) -> tuple[int, float, float, float, float]:
     """(runs, measured wall s, wall s for all 800 runs, the linear extrapolation, simulated s per run of the
     runs made): measured with ``full``; else from two subsets, ``subset`` runs and twice as many, as a fixed
     cost (the worker pool's start, its kernels' loading, the last runs' tail on fewer cores than jobs) paid
@@ -114,13 +121,13 @@ def protocol_wall_s(subset: int, full: bool, jobs: int) -> tuple[int, float, flo
     first subset's wall times 800 / subset, what this script printed before) charges the fixed cost once per
     subset. Either assumes the subset's runs are as long in simulated time as the protocol's: a run lasts
     until its configurations form or time out, and the first replicates' were shorter than the average (the
-    simulated seconds per run are printed to compare with ``--full``'s)."""
+    simulated seconds per run are printed to compare with ``--full``'s). ``shared``: as ``experiment_wall_s``."""
     if full:
-        ran, wall, sim = experiment_wall_s(100, jobs)
+        ran, wall, sim = experiment_wall_s(100, jobs, shared)
         return ran, wall, wall, wall, sim / ran
     replicates = max(1, subset // 8)
-    ran, wall, _ = experiment_wall_s(replicates, jobs)
-    more, wall_more, sim_more = experiment_wall_s(2 * replicates, jobs)
+    ran, wall, _ = experiment_wall_s(replicates, jobs, shared)
+    more, wall_more, sim_more = experiment_wall_s(2 * replicates, jobs, shared)
     if wall_more > wall:  # a fixed cost, and (wall_more - wall) for each replicate more
         total = wall + (wall_more - wall) * (100 - replicates) / replicates
     else:  # the machine sped up between them: no cost per run to tell apart
@@ -224,16 +231,23 @@ def main() -> None:
         print(f"  within that run: pymunk's Space.step {layers_j['pymunk']:.2f} s (in one call, Chipmunk's step "
               f"is inside the physics layer's call); with the agents' own step ({within['agents']:.2f} s), these "
               f"two alone allow rtf {sim_a / (within['agents'] + layers_j['pymunk']):.0f}")
-    ran, wall, total, linear, sim_per_run = protocol_wall_s(args.subset, args.full, args.jobs)
     kind = "measured" if args.full else "extrapolated"
-    if args.full:
-        print(f"protocol: {ran} runs in {wall:.1f} s with --jobs {args.jobs}, measured ({total / 60:.1f} min); "
-              f"{sim_per_run:.1f} s simulated per run")
-    else:
-        print(f"protocol: {ran} runs ({args.subset} and then {ran - args.subset}) with --jobs {args.jobs}, the "
-              f"second in {wall:.1f} s, {sim_per_run:.1f} s simulated per run; 800 runs extrapolated (a fixed "
-              f"cost and one per run, as long as these): {total:.0f} s ({total / 60:.1f} min); linearly from "
-              f"the first subset: {linear:.0f} s")
+    totals: dict[bool, float] = {}
+    for shared in (True, False):
+        ran, wall, total, linear, sim_per_run = protocol_wall_s(args.subset, args.full, args.jobs, shared)
+        how = ("runs sharing their starts (runs.branching)" if shared else
+               "every run from its own start (--no-shared-starts), just after")
+        if args.full:
+            print(f"protocol, {how}: {ran} runs in {wall:.1f} s with --jobs {args.jobs}, measured "
+                  f"({total / 60:.1f} min); {sim_per_run:.1f} s simulated per run")
+        else:
+            print(f"protocol, {how}: {ran} runs ({args.subset} and then {ran - args.subset}) with --jobs "
+                  f"{args.jobs}, the second in {wall:.1f} s, {sim_per_run:.1f} s simulated per run; 800 runs "
+                  f"extrapolated (a fixed cost and one per run, as long as these): {total:.0f} s "
+                  f"({total / 60:.1f} min); linearly from the first subset: {linear:.0f} s")
+        totals[shared] = total
+    print(f"  alone / shared protocol wall: {totals[False] / totals[True]:.2f}")
+    total = totals[True]
     if args.before:
         with tempfile.TemporaryDirectory() as tmp:
             tree = Path(tmp) / "before"
@@ -257,7 +271,7 @@ def main() -> None:
         print(f"after/before, one run, median of {len(rounds)} rounds: rtf {ratios[len(ratios) // 2]:.2f} (e-puck), "
               f"{generic[len(generic) // 2]:.2f} (generic)")
     print(f"rtf_analytic={rtf_a:.0f} rtf_image={rtf_i:.1f} rtf_generic={rtf_g:.0f} speed_ratio={rtf_a / rtf_i:.1f} "
-          f"runs={ran} jobs={args.jobs} protocol_wall_s_{kind}={total:.0f}")
+          f"runs={ran} jobs={args.jobs} protocol_wall_s_{kind}={total:.0f} alone_wall_s_{kind}={totals[False]:.0f}")
 
 
 if __name__ == "__main__":
