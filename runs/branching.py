@@ -161,9 +161,15 @@ def _hand_up(write: int, outcomes: list[Outcome]) -> None:
 
 
 def _received(read: int, pid: int) -> list[Outcome]:
-    """A child's outcomes, once it has ended; none if it failed (its runs are then run alone)."""
-    with os.fdopen(read, "rb") as pipe:
-        data = pipe.read()
+    """A child's outcomes, once it has ended; none if it failed (its runs are then run alone). Interrupted while
+    waiting (Ctrl-C with ``--jobs 1``), it ends the child first: its runs rerun on resume."""
+    try:
+        with os.fdopen(read, "rb") as pipe:
+            data = pipe.read()
+    except BaseException:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        raise
     _, status = os.waitpid(pid, 0)
     if status != 0 or not data:
         return []

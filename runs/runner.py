@@ -346,9 +346,12 @@ class ProgressLines:
 
 
 def progress_bar(total: int, name: str, enabled: bool) -> Any:
-    """tqdm's bar on a terminal, plain lines elsewhere (``make run`` piped, CI logs), nothing if disabled."""
+    """tqdm's bar on a terminal, plain lines elsewhere (``make run`` piped, CI logs), nothing if disabled. Without
+    tqdm's monitor thread (it even starts for a disabled bar): with ``--jobs 1`` the runs are in this process,
+    which ``runs.branching`` forks only while it has no other thread."""
     if enabled and total and not sys.stderr.isatty():
         return ProgressLines(total, name)
+    tqdm.monitor_interval = 0
     return tqdm(total=total, desc=name, unit="run", disable=not enabled, leave=False)
 
 

@@ -116,16 +116,16 @@ def test_a_branch_that_fails_leaves_its_run_to_run_alone_and_report_the_error(tm
     assert by_second == {"triangle": {"error"}, "circle": {"timeout"}}  # (phase 1 times out at 2 s)
 
 
-def running(which) -> bool:
-    """Whether a process that ``which(fields of /proc/PID/stat)`` picks is running: a zombie (killed, not yet
-    reaped by an init that may never reap it) is not."""
+def running(which, zombies: bool = False) -> bool:
+    """Whether a process that ``which(fields of /proc/PID/stat)`` picks is running; a zombie (killed, not yet
+    reaped by an init that may never reap it) counts only with ``zombies``."""
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
             fields = stat.read_text().rsplit(")", 1)[1].split()
             pid = stat.parent.name
         except (OSError, IndexError):
             continue
-        if which([pid, "", *fields]) and fields[0] != "Z":
+        if which([pid, "", *fields]) and (zombies or fields[0] != "Z"):
             return True
     return False
 
@@ -146,16 +146,24 @@ def alone(tmp_path_factory) -> tuple[Path, Path]:
 
 
 def test_sharing_starts_gives_the_folder_of_runs_alone(alone, tmp_path):
+    """In two spawned workers, and with ``--jobs 1`` in the command's own process (a fresh one: this test
+    process may hold other tests' threads, and would run each run alone)."""
     spec, folder = alone
     assert main(["run", str(spec), "--out", str(tmp_path / "shared"), "--jobs", "2", "--quiet"]) == 0
     assert digest(tmp_path / "shared") == digest(folder)
+    args = ["run", str(spec), "--out", str(tmp_path / "one"), "--jobs", "1", "--quiet"]
+    assert subprocess.run([sys.executable, "-m", "runs.cli", *args], cwd=ROOT).returncode == 0
+    assert digest(tmp_path / "one") == digest(folder)
 
 
-def test_sigint_while_groups_share_their_starts_leaves_no_process_and_resumes_to_the_same_bytes(alone, tmp_path):
-    """The forked branches die with their worker (PR_SET_PDEATHSIG): nothing outlives the interrupt."""
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_sigint_while_groups_share_their_starts_leaves_no_process_and_resumes_to_the_same_bytes(alone, tmp_path,
+                                                                                                 jobs):
+    """The forked branches die with their worker (PR_SET_PDEATHSIG), or, in the command's own process, are ended
+    and reaped by it: nothing outlives the interrupt, not even a zombie."""
     spec, folder = alone
     out = tmp_path / "cut"
-    args = [sys.executable, "-m", "runs.cli", "run", str(spec), "--out", str(out), "--jobs", "2", "--quiet"]
+    args = [sys.executable, "-m", "runs.cli", "run", str(spec), "--out", str(out), "--jobs", jobs, "--quiet"]
     proc = subprocess.Popen(args, cwd=ROOT, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 240
     while not (out / ".progress").exists() or not list((out / ".progress").glob("*.json")):
@@ -164,7 +172,7 @@ def test_sigint_while_groups_share_their_starts_leaves_no_process_and_resumes_to
     os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60) == 130
     for _ in range(100):
-        if not running(lambda stat: stat[4] == str(proc.pid)):  # (field 5: the process group)
+        if not running(lambda stat: stat[4] == str(proc.pid), zombies=jobs == "1"):  # (field 5: the group)
             break
         time.sleep(0.05)
     else:
