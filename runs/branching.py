@@ -90,12 +90,13 @@ class Branches:
     def split(self, name: str, t_s: float) -> Any:
         """Where ``name`` takes effect: this process's value of it (a child's for each other value first)."""
         values = self.values(name)
+        parent = os.getpid()  # (read before the fork: a child asking after it would get init's if the parent died)
         for value in values[1:]:
             read, write = os.pipe()
             pid = os.fork()
             if pid == 0:  # the child: this value's runs, its outcomes to the parent
                 os.close(read)
-                _die_with(os.getppid())
+                _die_with(parent)
                 if self.to_parent is not None:
                     os.close(self.to_parent)
                 self.runs = [r for r in self.runs if getattr(r.params, name) == value]
