@@ -39,7 +39,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from runs.scenarios.base import RunResult
+from runs.scenarios import RunResult, get_scenario
 from runs.spec import RunSpec
 
 Outcome = tuple[RunSpec, RunResult]
@@ -51,9 +51,15 @@ def can_fork() -> bool:
     return sys.platform.startswith("linux") and hasattr(os, "fork") and threading.active_count() == 1
 
 
-def groups(runs: list[RunSpec], late_params: Callable[[str], tuple[str, ...]]) -> list[list[RunSpec]]:
-    """``runs`` in groups that differ only in their scenario's late parameters (``late_params(scenario)``),
-    in the order of each group's first run; a run that records LEDs or fixes is a group of its own."""
+def late_params(scenario: str) -> tuple[str, ...]:
+    """The parameters ``scenario`` reads only from some moment on, in that order (its ``late_params``; none if it
+    names none)."""
+    return getattr(get_scenario(scenario), "late_params", ())
+
+
+def groups(runs: list[RunSpec]) -> list[list[RunSpec]]:
+    """``runs`` in groups that differ only in their scenario's ``late_params``, in the order of each group's first
+    run; a run that records LEDs or fixes is a group of its own."""
     out: dict[str, list[RunSpec]] = {}
     for run in runs:
         late = late_params(run.scenario)
@@ -99,13 +105,16 @@ class Branches:
                 _die_with(parent)
                 if self.to_parent is not None:
                     os.close(self.to_parent)
-                self.runs = [r for r in self.runs if getattr(r.params, name) == value]
+                self._keep(name, value)
                 self.outcomes, self.to_parent, self.branched_at_s = [], write, t_s
                 return value
             os.close(write)
             self.outcomes.extend(_received(read, pid))
-        self.runs = [r for r in self.runs if getattr(r.params, name) == values[0]]
+        self._keep(name, values[0])
         return values[0]
+
+    def _keep(self, name: str, value: Any) -> None:
+        self.runs = [run for run in self.runs if getattr(run.params, name) == value]
 
     def finish(self, t_s: float) -> RunSpec:
         """The one run this process completes: every late parameter not split yet (the run ended before it took
@@ -120,9 +129,7 @@ class Branches:
 def run_group(runs: list[RunSpec], execute: Callable[[RunSpec], Outcome]) -> list[Outcome]:
     """The outcome of each of ``runs`` (one group of ``groups``), in their order: simulated once up to each
     branch point where the scenario shares starts and a fork is safe, else run by run with ``execute``."""
-    from runs.scenarios import get_scenario
-
-    late = getattr(get_scenario(runs[0].scenario), "late_params", ())
+    late = late_params(runs[0].scenario)
     if len(runs) == 1 or not late or not can_fork():
         return [execute(run) for run in runs]
     branches = Branches(runs, late)

@@ -82,10 +82,6 @@ def execute_group(runs: list[RunSpec]) -> list[tuple[RunSpec, RunResult]]:
     return branching.run_group(runs, execute)
 
 
-def late_params(scenario: str) -> tuple[str, ...]:
-    return getattr(get_scenario(scenario), "late_params", ())
-
-
 def resolved_toml(spec: ExperimentSpec) -> dict[str, Any]:
     """The experiment as resolved, without ``--runs``: a folder holds one experiment, however many of its
     runs have been run into it."""
@@ -284,7 +280,7 @@ class LocalRuns:
         self.stop()
 
     def results(self, todo: list[RunSpec]) -> Iterator[tuple[RunSpec, RunResult]]:
-        work = branching.groups(todo, late_params) if self.share_starts else [[run] for run in todo]
+        work = branching.groups(todo) if self.share_starts else [[run] for run in todo]
         if self.jobs <= 1 or len(work) <= 1:
             for group in work:
                 yield from execute_group(group)

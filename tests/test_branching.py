@@ -15,7 +15,7 @@ import pytest
 
 from runs import branching
 from runs.cli import main
-from runs.runner import execute, late_params
+from runs.runner import execute
 from runs.scenarios import expand
 from runs.spec import load_experiment
 
@@ -71,16 +71,16 @@ def in_spawned_process(runs):
 
 def test_groups_are_the_runs_that_differ_only_in_late_parameters(tmp_path):
     runs = lamp_runs(tmp_path, replicates=2)
-    groups = branching.groups(runs, late_params)
+    groups = branching.groups(runs)
     assert sorted(len(g) for g in groups) == [4, 4]
     for group in groups:
         assert len({r.replicate for r in group}) == 1
         assert {(r.params.first, r.params.second) for r in group} == {
             (a, b) for a in ("triangle", "circle") for b in ("triangle", "circle")}
     watched = [dataclasses.replace(r, record=r.record.model_copy(update={"leds": True})) for r in runs]
-    assert [len(g) for g in branching.groups(watched, late_params)] == [1] * 8  # runs.watch keys files by run
+    assert [len(g) for g in branching.groups(watched)] == [1] * 8  # runs.watch keys files by run
     avoid = expand(load_experiment(ROOT / "runs/experiments/avoid.toml", ["replicates=2"]))
-    assert [len(g) for g in branching.groups(avoid, late_params)] == [1] * len(avoid)  # no late parameters
+    assert [len(g) for g in branching.groups(avoid)] == [1] * len(avoid)  # no late parameters
 
 
 def test_a_group_sharing_its_start_gives_each_run_its_outcome_alone(tmp_path):
