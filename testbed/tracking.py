@@ -40,8 +40,8 @@ def analytic_tracker(world: World, params: AnalyticTrackerParams, rate_hz: float
                      outages: tuple[tuple[float, float], ...] = ()) -> TrackerService:
     model = AnalyticTracker(params, world.streams.get("tracker/noise"))
 
-    def capture(t_s: float) -> TrackerFrame:
-        return model.frame(t_s, world.poses())
+    def capture(t_s: float) -> Callable[[], TrackerFrame]:
+        return model.capture(t_s, world.poses())  # (the frame made when read: ``TrackerService``)
     return _with_listeners(TrackerService(world.env, capture, rate_hz, params.latency_s, outages))
 
 

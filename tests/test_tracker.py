@@ -1,5 +1,6 @@
 """The SwisTrack substitute: image pipeline accuracy, packets, the analytic model, the TCP output."""
 
+import dataclasses
 import math
 import socket
 import time
@@ -164,6 +165,28 @@ def test_packets_decode_without_the_simulator():
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == ""
 
 
+@pytest.mark.parametrize("args, kwargs", [
+    ((3, 0.5, 0.25), {}),
+    ((3, 0.5, 0.25, 1.25, 150.0, True), {}),
+    ((0,), dict(x_m=1.0, y_m=2.0, merged=True)),
+])
+def test_a_track_equals_the_frozen_dataclass_it_stands_for(args, kwargs):
+    """``Track``'s own ``__init__`` (one dict update) makes what the dataclass's would: the same fields in the
+    same order, the same defaults; equal, hashable, frozen; and it refuses what the dataclass refuses."""
+    twin = dataclasses.make_dataclass("Track", [(f.name, f.type, f) for f in dataclasses.fields(Track)],
+                                      frozen=True)
+    made = Track(*args, **kwargs)
+    assert list(made.__dict__.items()) == list(twin(*args, **kwargs).__dict__.items())
+    assert made == Track(*args, **kwargs) and hash(made) == hash(Track(*args, **kwargs))
+    assert dataclasses.replace(made, x_m=9.0) == Track(**{**made.__dict__, "x_m": 9.0})
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made.x_m = 0.0
+    with pytest.raises(TypeError):
+        Track(1, 0.0)
+    with pytest.raises(TypeError):
+        Track(1, 0.0, 0.0, area=3.0)
+
+
 def test_analytic_model_error_dropout_and_contact():
     params = AnalyticTrackerParams(position_sigma_m=0.003, dropout_prob=0.1, contact_dropout_prob=1.0)
     model = AnalyticTracker(params, np.random.default_rng(0))
@@ -208,6 +231,22 @@ def test_analytic_frames_equal_the_plain_numpy_reference():
         for k in range(3):
             frame, expected = ours.frame(0.1 * k, poses, visible), reference_frame(reference, 0.1 * k, poses, visible)
             assert frame == expected and repr(frame) == repr(expected)  # (repr: the same types, -0.0 included)
+
+
+def test_an_analytic_frame_made_later_is_the_frame_made_at_capture():
+    """``capture`` takes the draws at once and keeps its own copy of the poses: the frame it makes later, after
+    the caller's array and the generator moved on, is ``frame``'s, and the generator is where ``frame`` leaves it."""
+    params = AnalyticTrackerParams(position_sigma_m=0.003, dropout_prob=0.3, contact_dropout_prob=0.9)
+    poses = np.array([[0.2, 0.2, 0.1], [0.5, 0.5, 0.0], [0.55, 0.5, 2.0], [1.0, 0.7, -1.0]])
+    now, later = AnalyticTracker(params, np.random.default_rng(5)), AnalyticTracker(params, np.random.default_rng(5))
+    for k in range(50):
+        shown = np.array([True, k % 3 != 0, True, k % 2 == 0])
+        expected = now.frame(0.1 * k, poses, shown)
+        make = later.capture(0.1 * k, poses, shown)
+        poses[:, :2] += 0.01  # the caller's arrays change before the frame is made
+        shown[:] = True
+        assert make() == expected
+        assert later.rng.random() == now.rng.random()
 
 
 def test_analytic_model_calibrated_from_the_pipeline_reproduces_its_error(tmp_path):

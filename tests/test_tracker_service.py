@@ -13,6 +13,7 @@ from testbed.platforms import EPUCK
 from testbed.tracking import analytic_tracker, image_tracker
 from testbed.world import World
 from tracker.camera import Camera
+from tracker.frames import TrackerFrame
 from tracker.model import AnalyticTrackerParams
 from tracker.service import PositionBroadcaster
 
@@ -131,3 +132,41 @@ def test_image_tracker_gives_a_robot_its_own_id_back_after_touching():
     assert poses[1, 0] > 0.6  # parted
     for i in range(3):
         assert np.hypot(last[i].x_m - poses[i, 0], last[i].y_m - poses[i, 1]) < 0.01
+
+
+def test_frames_made_when_read_are_the_frames_made_at_capture():
+    """The analytic tracker hands the service its draws and a call that makes the frame (``capture``): the
+    frames the broadcaster reads, and so its packets and the robots' fixes, are those of frames made at once,
+    and the frames nobody reads (nine in ten) are never made."""
+    from tracker.model import AnalyticTracker
+
+    made = []
+
+    def runs(lazy):
+        world, agents, broadcaster, _ = world_with_basestation()
+        service = broadcaster.service
+        model = AnalyticTracker(AnalyticTrackerParams(latency_s=0.15, dropout_prob=0.2),
+                                world.streams.get("tracker/other"))
+
+        def capture(t_s):
+            make = model.capture(t_s, world.poses())
+            if not lazy:
+                return make()
+            return lambda: made.append(t_s) or make()
+        service.capture = capture
+        world.run(10.0)
+        return broadcaster.capture_times, [agent.fixes for agent in agents], service.latest
+    eager, lazy = runs(False), runs(True)
+    assert eager[1] == lazy[1] and eager[0] == lazy[0] and eager[2] == lazy[2]
+    assert sum(len(fixes) for fixes in lazy[1]) > 30
+    assert len(made) == len(lazy[0]) + 1 and len(made) < 0.15 * 100  # each packet's, and the last one read
+
+
+def test_a_listener_is_handed_each_frame_made():
+    world, _, broadcaster, _ = world_with_basestation()
+    frames = []
+    broadcaster.service.listeners.append(frames.append)
+    world.run(2.0)
+    assert [f.frame_number for f in frames] == list(range(len(frames))) and len(frames) >= 18
+    assert all(isinstance(f, TrackerFrame) for f in frames)
+    assert broadcaster.service.latest is frames[-1]

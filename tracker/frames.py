@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Track:
     track_id: int
     x_m: float
@@ -14,6 +14,14 @@ class Track:
     area_px: float = 0.0
     merged: bool = False
     """The blob was larger than one robot: several robots touching."""
+
+    def __init__(self, track_id: int, x_m: float, y_m: float, heading_rad: float | None = None,
+                 area_px: float = 0.0, merged: bool = False) -> None:
+        # The fields in one dict update, not the frozen __init__'s object.__setattr__ for each: the analytic
+        # tracker makes one per robot at every frame (ten took 13 us, a quarter of the lamp's frame; 8 us so).
+        # The same instance as the dataclass's own __init__ makes (tested), and still frozen.
+        self.__dict__.update(track_id=track_id, x_m=x_m, y_m=y_m, heading_rad=heading_rad, area_px=area_px,
+                             merged=merged)
 
 
 @dataclass(frozen=True)

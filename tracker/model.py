@@ -17,6 +17,7 @@ Ids never swap in this model; the image pipeline's tracker can swap them.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -66,28 +67,39 @@ class AnalyticTracker:
         self.frame_number = 0
 
     def frame(self, t_s: float, poses: np.ndarray, visible: np.ndarray | None = None) -> TrackerFrame:
-        """A frame from (N, 3) true poses; ``visible`` masks robots outside the camera's view.
+        """A frame from (N, 3) true poses; ``visible`` masks robots outside the camera's view."""
+        return self.capture(t_s, poses, visible)()
+
+    def capture(self, t_s: float, poses: np.ndarray,
+                visible: np.ndarray | None = None) -> Callable[[], TrackerFrame]:
+        """``frame``'s random draws, taken now, and a call that makes the frame from them: the same frame,
+        whenever it is made, and the generator where ``frame`` leaves it. A frame nobody reads need not be
+        made (``TrackerService``): seed 002's basestation reads one of the ten a second, and making one cost
+        55 us, its draws 4.
 
         The per-robot choices are made on Python lists: for the ten robots of a lamp run, numpy's fixed
         cost per call (``where``, ``sum``, ``flatnonzero`` on ten values) was most of the frame."""
         p = self.params
-        poses = np.asarray(poses, float).reshape(-1, 3)
+        poses = np.array(poses, float).reshape(-1, 3)  # (a copy: the frame may be made after the caller's changes)
         n = len(poses)
-        d = np.hypot(poses[:, None, 0] - poses[None, :, 0], poses[:, None, 1] - poses[None, :, 1])
-        d.flat[::n + 1] = np.inf  # (np.fill_diagonal's assignment)
-        touching = (d.min(axis=1, initial=np.inf) < p.contact_distance_m).tolist()
-        alone_p, contact_p = p.dropout_prob, p.contact_dropout_prob
-        drop = [u < (contact_p if t else alone_p) for u, t in zip(self.rng.random(n).tolist(), touching,
-                                                                     strict=True)]
+        shown = [True] * n if visible is None else np.asarray(visible, bool).reshape(n).tolist()
+        draws = self.rng.random(n).tolist()
         error = self.rng.normal(0.0, p.position_sigma_m, (n, 2))
         heading_error = self.rng.normal(0.0, p.heading_sigma_rad, n)
-        shown = [True] * n if visible is None else np.asarray(visible, bool).reshape(n).tolist()
-        # Plain floats from whole columns (the same sums as element by element): indexing numpy scalars
-        # robot by robot cost half the frame.
-        xs, ys = (poses[:, 0] + error[:, 0]).tolist(), (poses[:, 1] + error[:, 1]).tolist()
-        headings = (poses[:, 2] + heading_error).tolist() if p.heading else [None] * n
-        tracks = tuple(Track(i, xs[i], ys[i], headings[i], merged=touching[i]) for i in range(n)
-                       if shown[i] and not drop[i])
-        frame = TrackerFrame(t_s, self.frame_number, tracks, {"dropped": sum(drop), "touching": sum(touching)})
+        frame_number = self.frame_number
         self.frame_number += 1
-        return frame
+
+        def make() -> TrackerFrame:
+            d = np.hypot(poses[:, None, 0] - poses[None, :, 0], poses[:, None, 1] - poses[None, :, 1])
+            d.flat[::n + 1] = np.inf  # (np.fill_diagonal's assignment)
+            touching = (d.min(axis=1, initial=np.inf) < p.contact_distance_m).tolist()
+            alone_p, contact_p = p.dropout_prob, p.contact_dropout_prob
+            drop = [u < (contact_p if t else alone_p) for u, t in zip(draws, touching, strict=True)]
+            # Plain floats from whole columns (the same sums as element by element): indexing numpy scalars
+            # robot by robot cost half the frame.
+            xs, ys = (poses[:, 0] + error[:, 0]).tolist(), (poses[:, 1] + error[:, 1]).tolist()
+            headings = (poses[:, 2] + heading_error).tolist() if p.heading else [None] * n
+            tracks = tuple(Track(i, xs[i], ys[i], headings[i], merged=touching[i]) for i in range(n)
+                           if shown[i] and not drop[i])
+            return TrackerFrame(t_s, frame_number, tracks, {"dropped": sum(drop), "touching": sum(touching)})
+        return make

@@ -1,7 +1,11 @@
 """The tracker as a running service, and the basestation that broadcasts its positions.
 
 ``TrackerService`` captures a frame at the camera's rate and makes it
-available ``latency_s`` later (outage windows capture nothing).
+available ``latency_s`` later (outage windows capture nothing). A capture may
+hand back, instead of the frame, a call that makes it
+(``AnalyticTracker.capture``: its draws taken at the capture): the frame is
+then made when it is first read (``latest``) or handed to a listener, so a
+frame nobody reads costs only its draws.
 ``PositionBroadcaster`` is seed 002's basestation job: about once a second
 (with jitter) it takes the latest available frame, quantizes it into one
 packet (the robots' format, handed in: ``PacketFormat``) and hands it to the radio. Both are plain SimPy processes
@@ -11,6 +15,7 @@ that know nothing of the simulator: they get a ``capture(t)`` and a
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from typing import Protocol
 
@@ -19,16 +24,27 @@ import simpy
 
 from tracker.frames import TrackerFrame
 
+Captured = TrackerFrame | Callable[[], TrackerFrame]
+"""What a capture hands back: the frame, or a call that makes it."""
+
 
 class TrackerService:
-    def __init__(self, env: simpy.Environment, capture: Callable[[float], TrackerFrame], rate_hz: float,
+    def __init__(self, env: simpy.Environment, capture: Callable[[float], Captured], rate_hz: float,
                  latency_s: float, outages: tuple[tuple[float, float], ...] = ()) -> None:
         self.env, self.capture, self.rate_hz, self.latency_s = env, capture, rate_hz, latency_s
         self.outages = outages
-        self.latest: TrackerFrame | None = None
+        self._latest: Captured | None = None
+        self._latest_t_s = -math.inf
         self.listeners: list[Callable[[TrackerFrame], None]] = []
         self.captured = 0
         env.process(self._run())
+
+    @property
+    def latest(self) -> TrackerFrame | None:
+        """The newest frame available (by capture time), made now if it was not yet."""
+        if callable(self._latest):
+            self._latest = self._latest()
+        return self._latest
 
     def in_outage(self, t_s: float) -> bool:
         return any(start <= t_s < end for start, end in self.outages)
@@ -40,19 +56,22 @@ class TrackerService:
                 frame = self.capture(self.env.now)
                 self.captured += 1
                 if self.latency_s > 0:
-                    self.env.process(self._deliver(frame))
+                    self.env.process(self._deliver(frame, self.env.now))
                 else:
-                    self._publish(frame)
+                    self._publish(frame, self.env.now)
             k += 1
             yield self.env.timeout(k / self.rate_hz - self.env.now)
 
-    def _deliver(self, frame: TrackerFrame) -> Iterator[simpy.Event]:
+    def _deliver(self, frame: Captured, t_s: float) -> Iterator[simpy.Event]:
         yield self.env.timeout(self.latency_s)
-        self._publish(frame)
+        self._publish(frame, t_s)
 
-    def _publish(self, frame: TrackerFrame) -> None:
-        if self.latest is None or frame.t_s >= self.latest.t_s:
-            self.latest = frame
+    def _publish(self, frame: Captured, t_s: float) -> None:
+        """``frame``, captured at ``t_s`` (its ``t_s``), is available now."""
+        if self.listeners and callable(frame):
+            frame = frame()
+        if t_s >= self._latest_t_s:
+            self._latest, self._latest_t_s = frame, t_s
         for listener in self.listeners:
             listener(frame)
 
