@@ -165,6 +165,7 @@ class LampAgent:
         self.command = 0
         self.others: list[tuple[float, float]] = []
         self._filled: tuple[list[Slot], list[bool], list[Slot]] | None = None
+        self._allocated: tuple[tuple | None, tuple[float, float], Slot | None] = (None, (math.nan, math.nan), None)
         self.last_sequence: int | None = None
         self.last_packet_t = 0.0
         self.to_relay: list[bytes] = []
@@ -259,7 +260,14 @@ class LampAgent:
         if self._filled is None or self._filled[0] is not slots:
             filled = filled_slots(self.others, slots, self.fill_tolerance_m)
             self._filled = (slots, filled, open_slots(slots, filled))
-        self.target = allocate((self.x, self.y), self.others, slots, self.fill_tolerance_m, *self._filled[1:])
+        # The allocation depends on the robot's estimate and the open slots alone: a robot at rest (no wheel
+        # step, no new fix) keeps its answer rather than asking again at every tick.
+        me = (self.x, self.y)
+        asked, at, target = self._allocated
+        if asked is not self._filled or at != me:
+            target = allocate(me, self.others, slots, self.fill_tolerance_m, *self._filled[1:])
+            self._allocated = (self._filled, me, target)
+        self.target = target
         if self.target is None:
             return (0.0, 0.0)
         dx, dy = self.target.x_m - self.x, self.target.y_m - self.y

@@ -210,6 +210,32 @@ def test_allocation_breaks_a_tie_of_distances_by_the_slots_coordinates():
         assert allocate(me, [], slots, 0.005) == expected
 
 
+def test_a_robot_keeps_its_allocation_only_while_nothing_it_depends_on_changed(monkeypatch):
+    """The agent asks ``allocate`` again only when its estimate or the open slots changed: at every tick of a
+    whole run (both phases), its target is what ``allocate`` gives from scratch, and most ticks, a robot at
+    rest, reuse the last answer."""
+    from agents.lamp import LampAgent
+
+    wheels, asked, ticks = LampAgent._wheels, [], []
+
+    def checked(self, obs):
+        out = wheels(self, obs)
+        slots = self.targets.get(self.command)
+        if slots and self.localized:
+            ticks.append(self.target)
+            assert self.target == allocate((self.x, self.y), self.others, slots, self.fill_tolerance_m)
+        return out
+
+    def counted(*args, **kwargs):
+        asked.append(1)
+        return allocate(*args, **kwargs)
+    monkeypatch.setattr(LampAgent, "_wheels", checked)
+    monkeypatch.setattr("agents.lamp.allocate", counted)
+    result = lamp_run(first="circle", second="triangle", random_phase_s=5.0, phase_timeout_s=120.0)
+    assert result.metrics["class2_time_s"] > 0 and len(ticks) > 5000
+    assert len(asked) < 0.7 * len(ticks)
+
+
 def test_shipped_configurations_have_ten_layered_positions():
     shapes = load_configurations()
     for name in ("triangle", "circle"):
