@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from agents.lamp import Slot, allocate
+from agents.lamp import LampAgent, Slot, allocate
 from runs.cli import main
 from runs.configurations import load_configurations
 from runs.results import read_results
@@ -214,8 +214,6 @@ def test_a_robot_keeps_its_allocation_only_while_nothing_it_depends_on_changed(m
     """The agent asks ``allocate`` again only when its estimate or the open slots changed: at every tick of a
     whole run (both phases), its target is what ``allocate`` gives from scratch, and most ticks, a robot at
     rest, reuse the last answer."""
-    from agents.lamp import LampAgent
-
     wheels, asked, ticks = LampAgent._wheels, [], []
 
     def checked(self, obs):

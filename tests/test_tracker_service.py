@@ -14,7 +14,7 @@ from testbed.tracking import analytic_tracker, image_tracker
 from testbed.world import World
 from tracker.camera import Camera
 from tracker.frames import TrackerFrame
-from tracker.model import AnalyticTrackerParams
+from tracker.model import AnalyticTracker, AnalyticTrackerParams
 from tracker.service import PositionBroadcaster
 
 
@@ -138,8 +138,6 @@ def test_frames_made_when_read_are_the_frames_made_at_capture():
     """The analytic tracker hands the service its draws and a call that makes the frame (``capture``): the
     frames the broadcaster reads, and so its packets and the robots' fixes, are those of frames made at once,
     and the frames nobody reads (nine in ten) are never made."""
-    from tracker.model import AnalyticTracker
-
     made = []
 
     def runs(lazy):
