@@ -1,5 +1,11 @@
 # `make run` and `make test` work on a fresh clone: they create .venv themselves.
-PYTHON ?= python3
+# The venv's interpreter: the system's /usr/bin/python3 where it is 3.11 or newer and can make a venv, else the
+# first python3 on PATH; `make PYTHON=...` picks another (then `rm -rf .venv`: an existing venv is kept).
+# Interpreter builds differ in speed, not in results: Debian's (a static binary) ran a lamp run about 1.1x
+# faster than pyenv's default build (libpython shared, no --enable-optimizations), which comes first on this
+# machine's PATH, with every result file the same bytes (`bench/lamp.py --before-python` measures the two).
+SYSTEM_PYTHON := $(shell /usr/bin/python3 -c 'import sys, ensurepip, venv; print(sys.executable) if sys.version_info >= (3, 11) else None' 2>/dev/null)
+PYTHON ?= $(or $(SYSTEM_PYTHON),python3)
 VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= results/lamp_small
@@ -7,6 +13,7 @@ OUT ?= results/lamp_small
 .PHONY: run test chromium bench profile calibrate docs lint clean clean-kernels
 
 $(BIN)/python:
+	@echo "creating $(VENV) with $(PYTHON) ($$($(PYTHON) -c 'import sys; print(sys.version.split()[0])'))"
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 

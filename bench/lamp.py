@@ -54,10 +54,15 @@
    cache: its kernels are compiled before its protocol (else its workers
    compiled them inside the timed runs, 26 s of them), and each process of
    the rounds makes one untimed run first.
+   With ``--before-python PY`` the "before" side runs under another
+   interpreter (another venv's python with this project installed), on
+   REV's worktree or, without ``--before``, on this tree: how much an
+   interpreter's build alone changes (the Makefile's choice of one).
    Run it with ``taskset -c 0`` for the one-core rtf (the protocol then runs
    its jobs on one core too; leave taskset off for the 2-core wall time).
 
-Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV] [--rounds 3] [--repeat 3]
+Usage: python bench/lamp.py [--subset 16] [--jobs 2] [--full] [--before REV] [--before-python PY] [--rounds 3]
+       [--repeat 3]
 """
 
 from __future__ import annotations
@@ -135,37 +140,38 @@ def protocol_wall_s(subset: int, full: bool, jobs: int,
     return ran + more, wall_more, total, wall * 100 / replicates, sim_more / more
 
 
-def in_tree(tree: Path, body: str) -> dict:
+def in_tree(tree: Path, body: str, python: str = sys.executable) -> dict:
     """Run ``body`` (Python with this script imported as ``bench``; it prints one JSON line last) in a fresh
-    process on another checkout, and return that line."""
+    ``python`` process on another checkout, and return that line."""
     code = (f"import json, sys; sys.argv = ['lamp']; sys.path.insert(0, {str(tree)!r}); "
             f"sys.path.insert(0, {str(Path(__file__).parent)!r}); import lamp as bench; " + body)
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tree, env=env)
+    out = subprocess.run([python, "-c", code], capture_output=True, text=True, check=True, cwd=tree, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def tree_rates(tree: Path, repeat: int) -> dict:
-    """One lamp run's rtf on ``tree`` (e-puck and generic profiles, each the median of ``repeat``)."""
+def tree_rates(tree: Path, repeat: int, python: str = sys.executable) -> dict:
+    """One lamp run's rtf on ``tree`` under ``python`` (e-puck and generic profiles, each the median of
+    ``repeat``)."""
     return in_tree(tree, "bench.one_run('analytic', 'generic'); "  # untimed: loads or compiles that tree's kernels
                          f"sim, wall, _, _ = bench.median_run({repeat}, 'analytic', 'generic'); "
                          f"sim_e, wall_e, _, _ = bench.median_run({repeat}, 'analytic'); "
-                         "print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e)))")
+                         "print(json.dumps(dict(rtf_generic=sim / wall, rtf=sim_e / wall_e)))", python)
 
 
-def tree_protocol_s(tree: Path, subset: int, full: bool, jobs: int) -> dict:
-    """``protocol_wall_s`` on ``tree``, its kernels compiled first: a fresh worktree has no numba cache, and
-    its workers would compile them inside the timed protocol (26 s for every kernel, measured here)."""
-    in_tree(tree, "from runs.kernels import warm_all; warm_all(); print(json.dumps({}))")
+def tree_protocol_s(tree: Path, subset: int, full: bool, jobs: int, python: str = sys.executable) -> dict:
+    """``protocol_wall_s`` on ``tree`` under ``python``, its kernels compiled first: a fresh worktree has no numba
+    cache, and its workers would compile them inside the timed protocol (26 s for every kernel, measured here)."""
+    in_tree(tree, "from runs.kernels import warm_all; warm_all(); print(json.dumps({}))", python)
     return in_tree(tree, f"ran, w, total, linear, _ = bench.protocol_wall_s({subset}, {full}, {jobs}); "
-                         "print(json.dumps(dict(ran=ran, protocol_s=total, linear_s=linear)))")
+                         "print(json.dumps(dict(ran=ran, protocol_s=total, linear_s=linear)))", python)
 
 
-def side_by_side(before: Path, rounds: int, repeat: int) -> list[tuple[dict, dict]]:
-    """``rounds`` rounds of this tree's ``tree_rates`` and then ``before``'s, each in a fresh process: on a
-    shared machine the speed drifts over minutes (by half, within one invocation here), so each ratio
-    compares two measurements taken a minute apart rather than ten."""
-    return [(tree_rates(ROOT, repeat), tree_rates(before, repeat)) for _ in range(rounds)]
+def side_by_side(before: Path, rounds: int, repeat: int, python: str = sys.executable) -> list[tuple[dict, dict]]:
+    """``rounds`` rounds of this tree's ``tree_rates`` and then ``before``'s (under ``python``), each in a fresh
+    process: on a shared machine the speed drifts over minutes (by half, within one invocation here), so each
+    ratio compares two measurements taken a minute apart rather than ten."""
+    return [(tree_rates(ROOT, repeat), tree_rates(before, repeat, python)) for _ in range(rounds)]
 
 
 def main() -> None:
@@ -174,6 +180,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--full", action="store_true", help="run all 800 runs instead of extrapolating")
     parser.add_argument("--before", default=None, metavar="REV", help="also measure a worktree of this commit")
+    parser.add_argument("--before-python", default=None, metavar="PY",
+                        help="the before side's interpreter (another venv's python); without --before, on this tree")
     parser.add_argument("--rounds", type=int, default=3,
                         help="with --before: rounds of one-run rates, this tree and then the other, alternating")
     parser.add_argument("--repeat", type=int, default=3,
@@ -248,22 +256,27 @@ def main() -> None:
         totals[shared] = total
     print(f"  alone / shared protocol wall: {totals[False] / totals[True]:.2f}")
     total = totals[True]
-    if args.before:
+    if args.before or args.before_python:
+        python = args.before_python or sys.executable
+        label = " ".join(filter(None, [args.before or "this tree", args.before_python and f"under {python}"]))
         with tempfile.TemporaryDirectory() as tmp:
-            tree = Path(tmp) / "before"
-            subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), args.before], cwd=ROOT, check=True)
+            tree = Path(tmp) / "before" if args.before else ROOT
+            if args.before:
+                subprocess.run(["git", "worktree", "add", "--detach", "-q", str(tree), args.before], cwd=ROOT,
+                               check=True)
             try:
-                old_protocol = tree_protocol_s(tree, args.subset, args.full, args.jobs)  # just after this tree's
-                rounds = side_by_side(tree, args.rounds, args.repeat)
+                old_protocol = tree_protocol_s(tree, args.subset, args.full, args.jobs, python)  # just after
+                rounds = side_by_side(tree, args.rounds, args.repeat, python)
             finally:
-                subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
+                if args.before:
+                    subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=True)
         how = (f"measured: {old_protocol['ran']} runs in {old_protocol['protocol_s']:.0f} s" if args.full else
                f"extrapolated from {old_protocol['ran']}: {old_protocol['protocol_s']:.0f} s (linearly "
                f"{old_protocol['linear_s']:.0f} s)")
-        print(f"before ({args.before}): protocol {how}, just after this tree's; after/before protocol wall "
+        print(f"before ({label}): protocol {how}, just after this tree's; after/before protocol wall "
               f"{total / old_protocol['protocol_s']:.2f}")
         for k, (new, old) in enumerate(rounds):
-            print(f"  round {k + 1}, one run each, this tree then {args.before}: rtf {new['rtf']:.0f} vs "
+            print(f"  round {k + 1}, one run each, this tree then {label}: rtf {new['rtf']:.0f} vs "
                   f"{old['rtf']:.0f} (e-puck, {new['rtf'] / old['rtf']:.2f}), {new['rtf_generic']:.0f} vs "
                   f"{old['rtf_generic']:.0f} (generic, {new['rtf_generic'] / old['rtf_generic']:.2f})")
         ratios = sorted(new["rtf"] / old["rtf"] for new, old in rounds)
