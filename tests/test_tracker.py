@@ -152,6 +152,29 @@ def test_position_packets_decode_as_the_reference_decodes_them():
         assert (packet.sequence, packet.positions, packet.command) == reference_decode(payload, layout)
 
 
+def test_a_payload_heard_again_decodes_as_it_did_the_first_time_in_each_layout():
+    """Robots that hear the same frame share one decode: keyed on the bytes and the layout, so the same bytes
+    read in another layout are decoded in that one, and a payload handed as a bytearray is the same packet."""
+    rng = np.random.default_rng(9)
+    layouts = [PacketLayout.around((1.5, 0.9), 0.01, 0.1), PacketLayout.around((1.5, 0.9), 0.005, 0.1),
+               PacketLayout.around((3.0, 2.0), 0.01, 0.0)]
+    payloads = []
+    for trial in range(40):
+        n = int(rng.integers(1, 12))
+        body = rng.integers(0, 256, layouts[0].size_bytes(n) - 4, dtype=np.uint8).tobytes()
+        payloads.append(bytes([0xA5, trial, n, trial % 3]) + body)
+    for _ in range(3):  # heard again and again, in turn with other payloads and in other layouts
+        for payload in payloads:
+            for layout in layouts:
+                if len(payload) != layout.size_bytes(payload[2]):
+                    with pytest.raises(ValueError):
+                        PositionPacket.decode(bytearray(payload), layout)
+                    continue
+                packet = PositionPacket.decode(payload, layout)
+                assert (packet.sequence, packet.positions, packet.command) == reference_decode(payload, layout)
+                assert PositionPacket.decode(bytearray(payload), layout) == packet
+
+
 def test_packet_layout_bits_follow_resolution():
     assert DEFAULT_LAYOUT.bits == (8, 7)
     fine = PacketLayout(resolution_m=0.005)
