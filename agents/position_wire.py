@@ -114,10 +114,12 @@ class PositionPacket:
     def decode(cls, payload: bytes, layout: PacketLayout = DEFAULT_LAYOUT) -> PositionPacket:
         """Decode; a malformed payload raises ValueError (callers drop and count it). The robots of one process
         that hear a frame decode the same bytes: they share one packet (it is immutable), decoded once
-        (``_decoded``; a lamp run's 1,087 decodes were of 157 payloads)."""
-        return _decoded(cls, bytes(payload), layout)
+        (``_decode`` remembers the last payloads, never a malformed one; a lamp run's 1,087 decodes were of 157
+        payloads)."""
+        return cls._decode(bytes(payload), layout)
 
     @classmethod
+    @lru_cache(maxsize=64)
     def _decode(cls, payload: bytes, layout: PacketLayout) -> PositionPacket:
         if len(payload) < HEADER_BYTES or payload[0] != MAGIC:
             raise ValueError("not a PositionPacket")
@@ -140,9 +142,3 @@ class PositionPacket:
             else:
                 positions.append(None)
         return cls(sequence, tuple(positions), command)
-
-
-@lru_cache(maxsize=64)
-def _decoded(cls: type[PositionPacket], payload: bytes, layout: PacketLayout) -> PositionPacket:
-    """``PositionPacket._decode``, remembered for the last payloads (a malformed one raises and is not kept)."""
-    return cls._decode(payload, layout)
