@@ -258,7 +258,7 @@ def main() -> None:
     total = totals[True]
     if args.before or args.before_python:
         python = args.before_python or sys.executable
-        label = " ".join(filter(None, [args.before or "this tree", args.before_python and f"under {python}"]))
+        label = (args.before or "this tree") + (f" under {python}" if args.before_python else "")
         with tempfile.TemporaryDirectory() as tmp:
             tree = Path(tmp) / "before" if args.before else ROOT
             if args.before:
