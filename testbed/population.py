@@ -18,11 +18,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-import simpy
 
 from agents.api import PopulationAgent, PopulationInfo, PopulationObservation, RxBatch
 from testbed import (
@@ -74,7 +73,7 @@ class Population:
         world.join_population(self, self.robots)
         agent.reset(PopulationInfo(tuple(int(i) for i in self.ids), spec, self.period_s, dict(params or {}),
                                    streams.get(f"population/{name}/agent")))
-        world.env.process(self._control(phase_s))
+        world.env.repeat(self._control(phase_s), phase_s)
 
     # --- sensing ------------------------------------------------------------------------
     def _all_poses(self) -> np.ndarray:
@@ -213,12 +212,14 @@ class Population:
         limit = drives.max_wheel_speed_rad_s[self.drive_rows, None]
         drives.wheels_rad_s[self.drive_rows] = np.minimum(np.maximum(wheels, -limit), limit)
 
-    def _control(self, phase_s: float) -> Iterator[simpy.Event]:
+    def _control(self, phase_s: float) -> Callable[[], float]:
+        """The population's control tick, for ``Kernel.repeat``: its delay to the next tick."""
         env, world = self.world.env, self.world
-        yield env.timeout(phase_s)
         tick = 0
         clock = time.perf_counter
-        while True:
+
+        def control_tick() -> float:
+            nonlocal tick
             start = clock()
             obs = self.observe(env.now, tick)
             sensed = clock()
@@ -237,5 +238,6 @@ class Population:
             self.timing_s["sensors"] += sensed - start
             self.timing_s["agents"] += done - sensed
             tick += 1
-            yield env.timeout(phase_s + tick * self.period_s - env.now)
+            return phase_s + tick * self.period_s - env.now
+        return control_tick
 

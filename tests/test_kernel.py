@@ -1,5 +1,7 @@
 """The world's kernel: SimPy's environment with its events made in fewer calls, the same events in the same order."""
 
+import itertools
+
 import pytest
 import simpy
 from simpy.events import Timeout
@@ -38,3 +40,53 @@ def test_the_kernels_timeouts_are_simpys_with_the_same_order_and_queue():
     assert kernel.process is kernel.process and kernel.event is kernel.event  # bound once, not at every access
     with pytest.raises(ValueError, match="Negative delay"):
         kernel.timeout(-1.0)
+
+
+def repeating(env, log, use_repeat):
+    """Loops of equal, unequal and zero delays, one that ends and one started by a process, beside that plain
+    process, each loop written once as a process and once for ``Kernel.repeat``; and, half way, SimPy's id counter
+    replaced by one further along (as the compiled MAC loop does)."""
+    def loop(name, first_s, delays):
+        left = list(delays)
+
+        def call():
+            log.append((env.now, name))
+            return left.pop(0) if left else None
+        if use_repeat:
+            env.repeat(call, first_s)
+        else:
+            def process():
+                yield env.timeout(first_s)
+                while (delay := call()) is not None:
+                    yield env.timeout(delay)
+            env.process(process())
+
+    def other():
+        for k in range(8):
+            yield env.timeout(0.1)
+            log.append((env.now, "other"))
+            if k == 1:  # started while events due now wait: a start is urgent, as SimPy's Initialize
+                loop("e", 0.1, [0.1] * 4)
+            if k == 3:
+                env._eid = itertools.count(next(env._eid) + 50)
+    loop("a", 0.0, [0.1] * 9)
+    env.process(other())
+    loop("b", 0.1, [0.1, 0.0, 0.1, 0.2, 0.05, 0.05])
+    loop("c", 0.05, [0.1] * 3)  # ends at 0.35, before the others
+    loop("d", 0.1, [0.1] * 12)
+
+
+def test_a_repeated_call_takes_the_queue_places_of_the_process_it_replaces():
+    logs, queues = [], []
+    for use_repeat in (False, True):
+        env, log = Kernel(), []
+        repeating(env, log, use_repeat)
+        env.run(until=0.55)
+        logs.append(log)
+        queues.append([entry[:3] for entry in env._queue])  # time, priority, id
+    assert logs[0] == logs[1] and len(logs[0]) > 20
+    assert queues[0] == queues[1]
+    with pytest.raises(ValueError, match="Negative delay"):
+        env = Kernel()
+        env.repeat(lambda: -1.0, 0.0)
+        env.run(until=1.0)
