@@ -14,6 +14,7 @@ from runs.configurations import load_configurations
 from runs.results import read_results
 from runs.scenarios.lamp import LAMP, LampParams
 from runs.spec import RecordSpec, RunSpec, run_seed
+from testbed.tracking import FRAME_LISTENERS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -167,6 +168,22 @@ def test_a_dead_robot_stops_and_the_configuration_cannot_complete():
     assert not dead["alive"] and dead["distance_m"] < 1.0
     assert result.status == "timeout"
 
+
+
+@pytest.mark.parametrize("marker", ["disc", "aruco"])
+def test_the_image_tracker_sees_the_marker_the_params_name(marker):
+    """A disc gives positions alone, ids from nearest-neighbour tracking; an ArUco marker gives each robot's id and
+    heading from the frame itself (``tracker_marker``)."""
+    frames = []
+    token = FRAME_LISTENERS.set((frames.append,))
+    try:
+        lamp_run(tracker="image", tracker_marker=marker, duration_s=1.0)
+    finally:
+        FRAME_LISTENERS.reset(token)
+    tracks = [t for frame in frames for t in frame.tracks]
+    assert len(frames) >= 9 and len(tracks) >= 8 * len(frames)
+    assert {t.track_id for t in tracks} <= set(range(10))
+    assert all((t.heading_rad is not None) == (marker == "aruco") for t in tracks)
 
 # --- Algorithm I's allocation, by hand --------------------------------------------------
 

@@ -90,6 +90,11 @@ class LampParams(Strict):
     tracker: Literal["analytic", "image"] = "analytic"
     """``analytic``: positions with noise and dropouts (``tracker_params``); ``image``: rendered camera
     frames through the SwisTrack-like pipeline (slower)."""
+    tracker_marker: Literal["disc", "patches", "aruco"] = "disc"
+    """What the image tracker sees on each robot's top (``tracker.camera``): ``disc``, a plain disc, so ids come
+    from SwisTrack's nearest-neighbour tracking and a robot lost in a merged blob stays lost until it comes back
+    within 5 cm of where it was last seen; ``patches``, a disc with a front patch (heading); ``aruco``, an ArUco
+    marker of the robot's id (id and heading from each frame alone). The image tracker only."""
     tracker_rate_hz: float = Field(10.0, gt=0)
     """Tracker frames per second; the basestation sends the latest every ``packet_period_s``."""
     tracker_params: AnalyticTrackerParams = AnalyticTrackerParams()
@@ -311,7 +316,8 @@ class LampScenario:
         tracker_params = p.tracker_params.with_file(p.tracker_file)
         outages = tuple(tuple(w) for w in p.tracker_outages)
         if p.tracker == "image":
-            service = image_tracker(world, Camera(), p.tracker_rate_hz, tracker_params.latency_s, outages=outages)
+            service = image_tracker(world, Camera(), p.tracker_rate_hz, tracker_params.latency_s, p.tracker_marker,
+                                    outages=outages)
         else:
             service = analytic_tracker(world, tracker_params, p.tracker_rate_hz, outages)
         base = Basestation(network, p.basestation_m, BASESTATION, node_config(radio, p.basestation_radio_profile))
