@@ -16,16 +16,16 @@ compiled call where pymunk's step wrapper would do nothing more
 (``World._steps_in_one_call``, ``chipmunk_compiled.steps``).
 
 The world's own processes (physics, control ticks, ``every``) wait on a
-timeout at every turn and do nothing else with SimPy. ``Kernel.repeat``
-runs such a loop as a callback that puts its event back in the queue,
-where SimPy's process machinery resumed a generator (``Process._resume``):
-the same entries in the same places (time, priority, event id), about
-1 us less per event, and a lamp run has some 40,000.
+timeout at every turn and do nothing else with SimPy. They are generators
+that yield their delays, and ``Kernel.process_of_delays`` resumes them
+with one event it puts back in the queue, where SimPy's machinery for a
+process that may wait on anything cost about 1 us more per wait: the same
+entries in the same places (time, priority, event id).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Generator
 from heapq import heappush
 from typing import Any
 
@@ -55,33 +55,33 @@ class Kernel(simpy.Environment):
         heappush(self._queue, (self._now + delay, NORMAL, next(self._eid), event))
         return event
 
-    def repeat(self, call: Callable[[], float | None], delay_s: float) -> None:
-        """Call ``call()`` after ``delay_s``, then again after each delay it returns, until it returns None.
+    def process_of_delays(self, generator: Generator[float, None, None]) -> None:
+        """Run ``generator`` as ``env.process`` runs a process that only ever waits on timeouts, where it yields
+        the timeouts' delays (seconds) instead of the timeouts.
 
-        What ``env.process(loop())`` does for ``def loop(): yield env.timeout(delay_s); while (d := call()) is
-        not None: yield env.timeout(d)``, with the same entries in the queue: its start an urgent event now
-        (SimPy's ``Initialize``), each wait a timeout made when ``call`` has returned, its end an event now (the
-        process's own, which nobody waits for). One event object is put back each time, as nothing else
-        holds it. Unlike a process, an exception in ``call`` leaves ``run`` at once, not at the process
-        event's turn: the run fails either way. (``self._eid`` is read at every use: the compiled MAC loop
-        replaces SimPy's counter with one further along, ``radio.mac_compiled``.)"""
-
-        def wait(event: Event, delay: float | None) -> None:
-            if delay is None:
+        The same entries in the queue (time, priority, event id) as the process: its start an urgent event now
+        (SimPy's ``Initialize``), each wait a timeout made when the generator has yielded, its end an event now
+        (the process's own, which nobody waits for). Without SimPy's machinery for a process, which may wait on
+        any event (``Process._resume``): about 1 us less per wait, and a lamp run waits some 40,000 times. One
+        event object is put back in the queue at every wait, as nothing else holds it. Unlike a process, an
+        exception in the generator leaves ``run`` at once, not at the process event's turn: the run fails either
+        way. (``self._eid`` is read at every use: the compiled MAC loop replaces SimPy's counter with one
+        further along, ``radio.mac_compiled``.)"""
+        def resume(event: Event) -> None:
+            try:
+                delay = next(generator)
+            except StopIteration:
                 event.callbacks = []
                 heappush(self._queue, (self._now, NORMAL, next(self._eid), event))
                 return
             if delay < 0:
                 raise ValueError(f"Negative delay {delay}")
-            event.callbacks = [fire]
+            event.callbacks = [resume]
             heappush(self._queue, (self._now + delay, NORMAL, next(self._eid), event))
-
-        def fire(event: Event) -> None:
-            wait(event, call())
 
         event = Event(self)
         event._ok, event._value = True, None
-        event.callbacks = [lambda started: wait(started, delay_s)]
+        event.callbacks = [resume]
         heappush(self._queue, (self._now, URGENT, next(self._eid), event))
 
     def advance_to(self, t_s: float) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -73,7 +73,7 @@ class Population:
         world.join_population(self, self.robots)
         agent.reset(PopulationInfo(tuple(int(i) for i in self.ids), spec, self.period_s, dict(params or {}),
                                    streams.get(f"population/{name}/agent")))
-        world.env.repeat(self._control(phase_s), phase_s)
+        world.env.process_of_delays(self._control(phase_s))
 
     # --- sensing ------------------------------------------------------------------------
     def _all_poses(self) -> np.ndarray:
@@ -212,14 +212,13 @@ class Population:
         limit = drives.max_wheel_speed_rad_s[self.drive_rows, None]
         drives.wheels_rad_s[self.drive_rows] = np.minimum(np.maximum(wheels, -limit), limit)
 
-    def _control(self, phase_s: float) -> Callable[[], float]:
-        """The population's control tick, for ``Kernel.repeat``: its delay to the next tick."""
+    def _control(self, phase_s: float) -> Iterator[float]:
+        """The population's control ticks (a process of delays: ``Kernel.process_of_delays``)."""
         env, world = self.world.env, self.world
+        yield phase_s
         tick = 0
         clock = time.perf_counter
-
-        def control_tick() -> float:
-            nonlocal tick
+        while True:
             start = clock()
             obs = self.observe(env.now, tick)
             sensed = clock()
@@ -238,6 +237,5 @@ class Population:
             self.timing_s["sensors"] += sensed - start
             self.timing_s["agents"] += done - sensed
             tick += 1
-            return phase_s + tick * self.period_s - env.now
-        return control_tick
+            yield phase_s + tick * self.period_s - env.now
 

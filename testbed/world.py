@@ -133,7 +133,7 @@ class World:
         self._handlers_set_by_world = self.space.handlers_set
         """The collision callbacks the world set (counters only): with no others set since, Chipmunk's step may
         be called directly (``_space_steps_directly``)."""
-        self.env.repeat(self._physics, self.physics_dt_s)
+        self.env.process_of_delays(self._physics())
         for listener in WORLD_LISTENERS.get():
             listener(self)
 
@@ -272,18 +272,18 @@ class World:
                          radio_payload_limit_bytes=None if self.radio is None else
                          self.radio.payload_limit_bytes(robot.id))
         agent.reset(info)
-        self.env.repeat(self._control(robot, agent, period, phase_s), phase_s)
+        self.env.process_of_delays(self._control(robot, agent, period, phase_s))
 
     def every(self, period_s: float, fn: Callable[[float], None], phase_s: float = 0.0) -> None:
         """Call ``fn(t_s)`` at ``phase_s + k * period_s`` for k = 0, 1, ..."""
-        k = 0
-
-        def call() -> float:
-            nonlocal k
-            fn(self.env.now)
-            k += 1
-            return phase_s + k * period_s - self.env.now
-        self.env.repeat(call, phase_s)
+        def loop() -> Iterator[float]:
+            k = 0
+            yield phase_s
+            while True:
+                fn(self.env.now)
+                k += 1
+                yield phase_s + k * period_s - self.env.now
+        self.env.process_of_delays(loop())
 
     def at(self, t_s: float, fn: Callable[[float], None]) -> None:
         """Call ``fn(t_s)`` once at ``t_s``."""
@@ -340,20 +340,21 @@ class World:
         return self._poses[1].copy()  # (the three who ask between two steps get one gather, each its own array)
 
     # --- processes ----------------------------------------------------------------------
-    def _physics(self) -> float:
-        """The step due now, and those after it that nothing comes between; the delay to the next
-        (``Kernel.repeat``)."""
+    def _physics(self) -> Iterator[float]:
+        """At each step's time, the step and those after it that nothing comes between (a process of delays:
+        ``Kernel.process_of_delays``)."""
         dt, env = self.physics_dt_s, self.env
-        start = time.perf_counter()
-        if not self._steps_in_one_call(dt, due_now=True):
-            self._physics_step(dt)
-        while self.back_to_back and env.peek() > env.now + dt:  # nothing is due before the next step
-            if self._steps_in_one_call(dt, due_now=False):
-                continue
-            env.advance_to(env.now + dt)  # (testbed.kernel: the same times, the same order)
-            self._physics_step(dt)
-        self.physics_wall_s += time.perf_counter() - start
-        return dt
+        while True:
+            yield dt
+            start = time.perf_counter()
+            if not self._steps_in_one_call(dt, due_now=True):
+                self._physics_step(dt)
+            while self.back_to_back and env.peek() > env.now + dt:  # nothing is due before the next step
+                if self._steps_in_one_call(dt, due_now=False):
+                    continue
+                env.advance_to(env.now + dt)  # (testbed.kernel: the same times, the same order)
+                self._physics_step(dt)
+            self.physics_wall_s += time.perf_counter() - start
 
     def _steps_in_one_call(self, dt: float, due_now: bool) -> int:
         """The steps until the next event is due (``due_now``: the step due now first), pymunk's own included, in
@@ -488,16 +489,13 @@ class World:
         self.space.step(dt)
         self.pymunk_wall_s += time.perf_counter() - start
 
-    def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Callable[[], float | None]:
-        """``robot``'s control tick, for ``Kernel.repeat``: its delay to the next tick (None: the robot is dead)."""
+    def _control(self, robot: Robot, agent: Agent, period_s: float, phase_s: float) -> Iterator[float]:
+        """``robot``'s control ticks (a process of delays: ``Kernel.process_of_delays``)."""
         env, clock, robot_id = self.env, time.perf_counter, robot.id
         inbox = self.inboxes[robot_id]  # (the world's list for the robot: emptied in place, never replaced)
+        yield phase_s
         tick = 0
-
-        def control_tick() -> float | None:
-            nonlocal tick
-            if not robot.alive:
-                return None
+        while robot.alive:
             start = clock()
             now = env.now
             rx = ()
@@ -519,8 +517,7 @@ class World:
             tick += 1
             robot.counters.ticks = tick
             self.control_wall_s += clock() - start
-            return phase_s + tick * period_s - env.now
-        return control_tick
+            yield phase_s + tick * period_s - env.now
 
     # --- collision bookkeeping --------------------------------------------------------
     def _robot_robot(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: Any) -> None:

@@ -42,51 +42,53 @@ def test_the_kernels_timeouts_are_simpys_with_the_same_order_and_queue():
         kernel.timeout(-1.0)
 
 
-def repeating(env, log, use_repeat):
-    """Loops of equal, unequal and zero delays, one that ends and one started by a process, beside that plain
-    process, each loop written once as a process and once for ``Kernel.repeat``; and, half way, SimPy's id counter
-    replaced by one further along (as the compiled MAC loop does)."""
-    def loop(name, first_s, delays):
-        left = list(delays)
 
-        def call():
+def waiting(env, log, of_delays):
+    """Processes of equal, unequal and zero delays, one that ends and one started by another, beside that plain
+    process; each written once as a SimPy process of timeouts and once as a process of delays; and, half way,
+    SimPy's id counter replaced by one further along (as the compiled MAC loop does)."""
+    def delays(name, first_s, then_s):
+        yield first_s
+        for delay in then_s:
             log.append((env.now, name))
-            return left.pop(0) if left else None
-        if use_repeat:
-            env.repeat(call, first_s)
+            yield delay
+        log.append((env.now, name, "ends"))
+
+    def start(name, first_s, then_s):
+        if of_delays:
+            env.process_of_delays(delays(name, first_s, then_s))
         else:
-            def process():
-                yield env.timeout(first_s)
-                while (delay := call()) is not None:
+            def timeouts():
+                for delay in delays(name, first_s, then_s):
                     yield env.timeout(delay)
-            env.process(process())
+            env.process(timeouts())
 
     def other():
         for k in range(8):
             yield env.timeout(0.1)
             log.append((env.now, "other"))
             if k == 1:  # started while events due now wait: a start is urgent, as SimPy's Initialize
-                loop("e", 0.1, [0.1] * 4)
+                start("e", 0.1, [0.1] * 4)
             if k == 3:
                 env._eid = itertools.count(next(env._eid) + 50)
-    loop("a", 0.0, [0.1] * 9)
+    start("a", 0.0, [0.1] * 9)
     env.process(other())
-    loop("b", 0.1, [0.1, 0.0, 0.1, 0.2, 0.05, 0.05])
-    loop("c", 0.05, [0.1] * 3)  # ends at 0.35, before the others
-    loop("d", 0.1, [0.1] * 12)
+    start("b", 0.1, [0.1, 0.0, 0.1, 0.2, 0.05, 0.05])
+    start("c", 0.05, [0.1] * 3)  # ends at 0.35, before the others
+    start("d", 0.1, [0.1] * 12)
 
 
-def test_a_repeated_call_takes_the_queue_places_of_the_process_it_replaces():
+def test_a_process_of_delays_takes_the_queue_places_of_the_process_of_timeouts():
     logs, queues = [], []
-    for use_repeat in (False, True):
+    for of_delays in (False, True):
         env, log = Kernel(), []
-        repeating(env, log, use_repeat)
+        waiting(env, log, of_delays)
         env.run(until=0.55)
         logs.append(log)
         queues.append([entry[:3] for entry in env._queue])  # time, priority, id
-    assert logs[0] == logs[1] and len(logs[0]) > 20
+    assert logs[0] == logs[1] and len(logs[0]) > 20 and (0.35, "c", "ends") in logs[0]
     assert queues[0] == queues[1]
+    env = Kernel()
+    env.process_of_delays(iter([0.0, -1.0]))
     with pytest.raises(ValueError, match="Negative delay"):
-        env = Kernel()
-        env.repeat(lambda: -1.0, 0.0)
         env.run(until=1.0)
