@@ -19,7 +19,7 @@ The world's own processes (physics, control ticks, ``every``) wait on a
 timeout at every turn and do nothing else with SimPy. They are generators
 that yield their delays, and ``Kernel.process_of_delays`` resumes them
 with one event it puts back in the queue, where SimPy's machinery for a
-process that may wait on anything cost about 1 us more per wait: the same
+process that may wait on anything made a wait cost twice as much: the same
 entries in the same places (time, priority, event id).
 """
 
@@ -62,7 +62,8 @@ class Kernel(simpy.Environment):
         The same entries in the queue (time, priority, event id) as the process: its start an urgent event now
         (SimPy's ``Initialize``), each wait a timeout made when the generator has yielded, its end an event now
         (the process's own, which nobody waits for). Without SimPy's machinery for a process, which may wait on
-        any event (``Process._resume``): about 1 us less per wait, and a lamp run waits some 40,000 times. One
+        any event (``Process._resume``): a wait costs 0.35 us instead of 0.72 (measured here), and a lamp run
+        waits some 42,000 times. One
         event object is put back in the queue at every wait, as nothing else holds it. Unlike a process, an
         exception in the generator leaves ``run`` at once, not at the process event's turn: the run fails either
         way. (``self._eid`` is read at every use: the compiled MAC loop replaces SimPy's counter with one
