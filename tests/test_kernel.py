@@ -42,7 +42,6 @@ def test_the_kernels_timeouts_are_simpys_with_the_same_order_and_queue():
         kernel.timeout(-1.0)
 
 
-
 def waiting(env, log, of_delays):
     """Processes of equal, unequal and zero delays, one that ends and one started by another, beside that plain
     process; each written once as a SimPy process of timeouts and once as a process of delays; and, half way,

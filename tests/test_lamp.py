@@ -169,7 +169,6 @@ def test_a_dead_robot_stops_and_the_configuration_cannot_complete():
     assert result.status == "timeout"
 
 
-
 @pytest.mark.parametrize("marker", ["disc", "aruco"])
 def test_the_image_tracker_sees_the_marker_the_params_name(marker):
     """A disc gives positions alone, ids from nearest-neighbour tracking; an ArUco marker gives each robot's id and
@@ -184,6 +183,7 @@ def test_the_image_tracker_sees_the_marker_the_params_name(marker):
     assert len(frames) >= 9 and len(tracks) >= 8 * len(frames)
     assert {t.track_id for t in tracks} <= set(range(10))
     assert all((t.heading_rad is not None) == (marker == "aruco") for t in tracks)
+
 
 # --- Algorithm I's allocation, by hand --------------------------------------------------
 
